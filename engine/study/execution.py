@@ -2,7 +2,9 @@
 
 * :func:`open_executor` gives the local process pool (default) or a Dask executor; the
   pool's workers never import from the working directory nor run ``__main__`` again
-  (:func:`_neutral_start`) and end when the study's process dies (:func:`_worker_init`);
+  (:func:`_neutral_start`) and end when the study's process dies (:func:`_worker_init`;
+  a ``LocalCluster``'s workers too, through this module as their Dask preload,
+  :func:`dask_setup`);
 * :func:`lazy_executor` opens one only when a run needs simulating;
 * :func:`execute` submits the runs the store lacks to a ``concurrent.futures.Executor``
   and commits every result the moment it arrives (progress bar and callback).
@@ -120,6 +122,23 @@ def _worker_init(parent_pid: int) -> None:
     ).start()
 
 
+#: environment variable that names the study's PID to the workers of its ``LocalCluster``
+PARENT_PID_ENV = "DAMPERLAB_STUDY_PID"
+
+
+def dask_setup(worker: Any) -> None:
+    """Dask preload hook (``preload=["engine.study.execution"]``): a ``LocalCluster``
+    worker ends with the study's process, as a pool worker does (:func:`_worker_init`).
+
+    Dask's own guard is a thread of the worker that reads a pipe from the parent; it needs
+    the GIL, so a worker whose task held the GIL outlived a killed study by that task's
+    length. ``PR_SET_PDEATHSIG`` needs no Python code in the worker. The study's PID comes
+    from :data:`PARENT_PID_ENV` (the nanny's ``env``, kept over worker restarts), else the
+    worker's parent.
+    """
+    _worker_init(int(os.environ.get(PARENT_PID_ENV) or os.getppid()))
+
+
 def _watch_parent(pid: int) -> None:
     """Block until process ``pid`` ends, then end this process at once."""
     try:
@@ -186,7 +205,8 @@ def open_executor(
 
     ``local``: a process pool (forkserver, else spawn) of ``workers`` processes (default
     ``os.cpu_count()``). ``dask``: joins ``scheduler`` (``tcp://host:port``) or starts a
-    ``LocalCluster`` of ``workers`` single-threaded processes.
+    ``LocalCluster`` of ``workers`` single-threaded processes that end with this one
+    (:func:`dask_setup`).
     """
     if kind not in EXECUTORS:
         raise StudyError(f"--executor {kind!r}: expected one of {', '.join(EXECUTORS)}")
@@ -221,7 +241,12 @@ def open_executor(
         else:
             with _neutral_start():  # its nannies spawn the workers: the same hygiene
                 cluster = LocalCluster(
-                    n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    preload=[__name__],  # dask_setup: the workers end with this process
+                    env={PARENT_PID_ENV: str(os.getpid())},
                 )
             client = Client(cluster)
         try:
