@@ -57,10 +57,11 @@ def follow_up_work(
     from engine.io import dumps, write_text_atomic
     from engine.study import parse_study
     from engine.study.followup import follow_up
+    from engine.study.lock import RETRY_ADVICE, study_lock
 
     study = parse_study(text, source=source, base_dir=Path(base_dir))
     job.report(0.0, "running the study's stages")
-    with _executor(workers) as ex:
+    with study_lock(out_dir, advice=RETRY_ADVICE, create=True), _executor(workers) as ex:
         res = follow_up(
             study,
             out_dir,
@@ -70,8 +71,8 @@ def follow_up_work(
             executor=ex,
             progress=_progress(job, "follow-up"),
         )
-    d = res.to_dict()
-    write_text_atomic(Path(out_dir) / "followup.json", dumps(d, indent=1))
+        d = res.to_dict()
+        write_text_atomic(Path(out_dir) / "followup.json", dumps(d, indent=1))
     return d
 
 
@@ -89,16 +90,17 @@ def path_work(
     """:func:`engine.study.path.run_path` in a job; writes ``path_<kind>.json``."""
     from engine.io import dumps, write_text_atomic
     from engine.study import parse_study
+    from engine.study.lock import RETRY_ADVICE, study_lock
     from engine.study.path import run_path
 
     study = parse_study(text, source=source, base_dir=Path(base_dir))
     job.report(0.0, f"simulating the {kind} path")
-    with _executor(workers) as ex:
+    with study_lock(out_dir, advice=RETRY_ADVICE, create=True), _executor(workers) as ex:
         res = run_path(
             study, out_dir, kind=kind, steps=steps, executor=ex, progress=_progress(job, "path")
         )
-    d = res.to_dict()
-    write_text_atomic(Path(out_dir) / f"path_{kind}.json", dumps(d, indent=1))
+        d = res.to_dict()
+        write_text_atomic(Path(out_dir) / f"path_{kind}.json", dumps(d, indent=1))
     return d
 
 

@@ -36,6 +36,7 @@ def out_dir_of(study: Any) -> Path:
 def _run_work(job: Job, text: str, source: str, base_dir: str, out_dir: str, workers: int):
     from engine.report import write_study_outputs
     from engine.study import parse_study, run_pipeline
+    from engine.study.lock import RETRY_ADVICE, study_lock
 
     study = parse_study(text, source=source, base_dir=Path(base_dir))
 
@@ -47,8 +48,9 @@ def _run_work(job: Job, text: str, source: str, base_dir: str, out_dir: str, wor
         )
 
     job.report(0.0, "starting the worker processes")
-    outcome = run_pipeline(study, out_dir, executor="local", workers=workers, progress=progress)
-    write_study_outputs(outcome, report=True)
+    with study_lock(out_dir, advice=RETRY_ADVICE, create=True):  # the runs and the report
+        outcome = run_pipeline(study, out_dir, executor="local", workers=workers, progress=progress)
+        write_study_outputs(outcome, report=True)
     return outcome
 
 

@@ -63,25 +63,27 @@ def run(args: argparse.Namespace) -> int:
     from engine.io import dumps, write_text_atomic
     from engine.study.folder import study_of_dir
     from engine.study.followup import follow_up
+    from engine.study.lock import RETRY_ADVICE, study_lock
 
     if args.workers is not None and args.workers < 1:
         raise StudyError(f"--workers {args.workers}: must be >= 1")
     if args.max_stages < 2:
         raise StudyError(f"--max-stages {args.max_stages}: must be >= 2")
     study = study_of_dir(args.out_dir)
-    res = follow_up(
-        study,
-        args.out_dir,
-        radius=args.radius,
-        min_radius=args.min_radius,
-        design=args.design,
-        beyond=args.beyond,
-        max_stages=args.max_stages,
-        tol=args.tol,
-        workers=args.workers,
-    )
-    d = res.to_dict()
-    write_text_atomic(Path(args.out_dir) / "followup.json", dumps(d, indent=1))
+    with study_lock(args.out_dir, advice=RETRY_ADVICE):  # the runs and followup.json
+        res = follow_up(
+            study,
+            args.out_dir,
+            radius=args.radius,
+            min_radius=args.min_radius,
+            design=args.design,
+            beyond=args.beyond,
+            max_stages=args.max_stages,
+            tol=args.tol,
+            workers=args.workers,
+        )
+        d = res.to_dict()
+        write_text_atomic(Path(args.out_dir) / "followup.json", dumps(d, indent=1))
     if args.json:
         print_json(d)
         return 0

@@ -39,16 +39,23 @@ def run(args: argparse.Namespace) -> int:
     from engine.errors import StudyError
     from engine.io import dumps, write_text_atomic
     from engine.study.folder import study_of_dir
+    from engine.study.lock import RETRY_ADVICE, study_lock
     from engine.study.path import run_path
 
     if args.workers is not None and args.workers < 1:
         raise StudyError(f"--workers {args.workers}: must be >= 1")
     study = study_of_dir(args.out_dir)
-    res = run_path(
-        study, args.out_dir, kind=args.kind, steps=args.steps, step=args.step, workers=args.workers
-    )
-    d = res.to_dict()
-    write_text_atomic(Path(args.out_dir) / f"path_{args.kind}.json", dumps(d, indent=1))
+    with study_lock(args.out_dir, advice=RETRY_ADVICE):  # the runs and path_KIND.json
+        res = run_path(
+            study,
+            args.out_dir,
+            kind=args.kind,
+            steps=args.steps,
+            step=args.step,
+            workers=args.workers,
+        )
+        d = res.to_dict()
+        write_text_atomic(Path(args.out_dir) / f"path_{args.kind}.json", dumps(d, indent=1))
     if args.json:
         print_json(d)
         return 0

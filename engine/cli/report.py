@@ -23,8 +23,12 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     from engine.cli._common import print_json
     from engine.report import report_from_dir
+    from engine.study.folder import study_of_dir
+    from engine.study.lock import RETRY_ADVICE, study_lock
 
-    res = report_from_dir(args.out_dir, images=args.images, started=started)
+    study_of_dir(args.out_dir)  # a study folder (one line if not) before its lock
+    with study_lock(args.out_dir, advice=RETRY_ADVICE):  # no report beside a running writer
+        res = report_from_dir(args.out_dir, images=args.images, started=started)
     files = {
         "report": str(res["html"]),
         "xlsx": str(res["xlsx"]),

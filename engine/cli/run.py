@@ -60,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
 
     from engine.errors import StudyError
+    from engine.study.lock import study_lock
     from engine.study.outputs import (
         default_out_dir,
         forget_outputs,
@@ -77,29 +78,29 @@ def run(args: argparse.Namespace) -> int:
     prepare_out_dir(out)
     report = not args.no_report
     reuse = not (args.images or args.retry_failed or args.repair)
-    if reuse and (s := reused_summary(study, out, report, started)) is not None:
-        return _print(s, args.json)
-    forget_outputs(out)
-    from engine.report import write_study_outputs
-    from engine.study.pipeline import run_pipeline
+    # one writer from the first file to the last: the runs, the report and summary.json
+    with study_lock(out, wait=args.wait, waiting=_say_waiting):
+        if reuse and (s := reused_summary(study, out, report, started)) is not None:
+            return _print(s, args.json)
+        forget_outputs(out)
+        from engine.report import write_study_outputs
+        from engine.study.pipeline import run_pipeline
 
-    outcome = run_pipeline(
-        study,
-        out,
-        executor=args.executor,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        bar=not args.json,
-        retry_failed=args.retry_failed,
-        repair=args.repair,
-        wait=args.wait,
-        waiting=_say_waiting,
-    )
-    for line in outcome.repairs:
-        print(f"damperlab run: repair: {line}", file=sys.stderr)
-    s = write_study_outputs(outcome, report=report, images=args.images, started=started)
-    if reuse and outcome.stats.lost == 0:
-        record_outputs(study, out, report=report)
+        outcome = run_pipeline(
+            study,
+            out,
+            executor=args.executor,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            bar=not args.json,
+            retry_failed=args.retry_failed,
+            repair=args.repair,
+        )
+        for line in outcome.repairs:
+            print(f"damperlab run: repair: {line}", file=sys.stderr)
+        s = write_study_outputs(outcome, report=report, images=args.images, started=started)
+        if reuse and outcome.stats.lost == 0:
+            record_outputs(study, out, report=report)
     return _print(s, args.json)
 
 

@@ -54,6 +54,7 @@ from engine.study.analysis import (
     spectrum_of,
 )
 from engine.study.execution import ExecStats, Progress, execute, lazy_executor
+from engine.study.lock import one_writer
 from engine.study.planning import PlannedRun, baseline_run, confirm_run, stage_runs
 from engine.study.results import Check, Optimum, RunSummary
 from engine.study.store import RunStore
@@ -258,6 +259,7 @@ def _agrees(study, check: Check) -> bool | None:
 # ----------------------------------------------------------------------------- follow-up
 
 
+@one_writer  # one writer per study folder (engine.study.lock)
 def follow_up(
     study,
     out_dir: str | Path,

@@ -6,17 +6,21 @@ file descriptor closes, also when the process is killed (``kill -9`` leaves no s
 lock: the file stays, the lock does not). A second process is refused with a
 :class:`~engine.errors.StudyBusy` naming the holder's PID, or waits for it (``wait``).
 Taken by :func:`engine.study.pipeline.run_pipeline` around everything that writes the
-store.
+store, and by every other writer of a study folder through :func:`one_writer` (the
+search, the path, the follow-up, Morris) and around the files their callers write
+(``damperlab run``'s report, ``followup.json``, ``path_KIND.json``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import socket
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any, TypeVar
 
 from engine.errors import StoreError, StudyBusy
 
@@ -25,6 +29,12 @@ LOCK_NAME = ".damperlab.lock"
 #: (folder, thread) pairs whose lock this process holds: a nested ``study_lock`` of the
 #: same folder in the same thread (``optimize`` holds it around ``run_pipeline``) is free
 _HELD: dict[tuple[str, int], int] = {}
+
+#: what a refused writer is told to do (``damperlab run`` and the pipeline offer --wait)
+WAIT_ADVICE = "wait for it to end or pass --wait"
+RETRY_ADVICE = "wait for it to end, then try again"
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 
 def _holder(fd: int) -> str:
@@ -42,17 +52,26 @@ def study_lock(
     *,
     wait: bool = False,
     waiting: Callable[[str], None] | None = None,
+    advice: str = WAIT_ADVICE,
+    create: bool = False,
 ) -> Iterator[Path]:
     """Hold the study folder's lock for the ``with`` block (re-entrant within one thread;
     another thread of the same process is another holder).
 
     ``wait``: block until the holder ends instead of refusing; ``waiting(holder)`` is
     called once before blocking (a message for the user). Raises
-    :class:`~engine.errors.StudyBusy` (not waiting) naming the holder's PID.
+    :class:`~engine.errors.StudyBusy` (not waiting): one line naming the folder, the
+    holder's PID and ``advice``. ``create``: make the folder first when it is missing
+    (as :func:`engine.study.pipeline.run_pipeline` does).
     """
     import fcntl
     import threading
 
+    if create and not Path(out_dir).exists():
+        try:
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StoreError(f"study folder {out_dir}: cannot create it ({exc})") from None
     path = Path(out_dir) / LOCK_NAME
     mine = (os.path.realpath(path), threading.get_ident())
     if mine in _HELD:
@@ -74,7 +93,7 @@ def study_lock(
             if not wait:
                 raise StudyBusy(
                     f"study folder {out_dir} is in use by {holder}: one writer per folder; "
-                    "wait for it to end or pass --wait"
+                    + advice
                 ) from None
             if waiting is not None:
                 waiting(holder)
@@ -95,3 +114,17 @@ def study_lock(
                 os.ftruncate(fd, 0)
     finally:
         os.close(fd)  # releases the lock
+
+
+def one_writer(func: F) -> F:
+    """Decorate a writer ``func(study, out_dir, ...)`` of a study folder: it runs holding
+    the folder's lock (created first, as :func:`engine.study.pipeline.run_pipeline`
+    creates it), so a second writer is refused with :class:`~engine.errors.StudyBusy`
+    before it writes anything. Nested writers in one thread share the lock."""
+
+    @functools.wraps(func)
+    def held(study: Any, out_dir: str | Path, *args: Any, **kwargs: Any) -> Any:
+        with study_lock(out_dir, advice=RETRY_ADVICE, create=True):
+            return func(study, out_dir, *args, **kwargs)
+
+    return held  # type: ignore[return-value]

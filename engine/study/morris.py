@@ -25,6 +25,7 @@ from engine.errors import DamperlabError
 from engine.io import to_jsonable
 from engine.study.analysis import analyse, response_values, spectrum_of
 from engine.study.execution import ExecStats, Progress, execute, lazy_executor
+from engine.study.lock import one_writer
 from engine.study.planning import PlannedRun, point_run
 from engine.study.store import RunStore
 
@@ -92,6 +93,7 @@ class MorrisOutcome:
         )
 
 
+@one_writer  # one writer per study folder (engine.study.lock)
 def morris_study(
     study,
     out_dir: str | Path,

@@ -23,6 +23,7 @@ import numpy as np
 from engine.errors import DamperlabError, StudyError
 from engine.study.analysis import force_limits, response_values, spectrum_of
 from engine.study.execution import ExecStats, Progress, execute, lazy_executor
+from engine.study.lock import one_writer
 from engine.study.planning import baseline_run, path_runs
 from engine.study.store import RunStore
 
@@ -89,6 +90,7 @@ def path_points(fit, kind: str, steps: int, step: float | None = None) -> tuple[
     return frame[names].to_numpy(float), h
 
 
+@one_writer  # one writer per study folder (engine.study.lock)
 def run_path(
     study,
     out_dir: str | Path,

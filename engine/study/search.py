@@ -58,6 +58,7 @@ from engine.factors import Factor
 from engine.io import dumps, to_jsonable, write_text_atomic
 from engine.study.analysis import force_limits, response_values, spectrum_of
 from engine.study.execution import execute, open_executor
+from engine.study.lock import one_writer
 from engine.study.pipeline import run_pipeline
 from engine.study.planning import baseline_run, point_run
 from engine.study.store import RunStore
@@ -449,6 +450,7 @@ def _run_searches(problem: StudyProblem, starts, methods, workers, progress, kwa
         return {k: f.result() for k, f in futs.items()}
 
 
+@one_writer  # one writer per study folder (engine.study.lock)
 def search_study(
     study,
     out_dir: str | Path,
