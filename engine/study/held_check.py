@@ -6,8 +6,9 @@ leave it out of the surfaces and the optimizer after the run. The app's Study pa
 here first (app/heldcheck.py runs this in a background job). The dyno test
 (:func:`engine.characteristic.characteristic`, the same as a run's) is evaluated at three
 settings of the design, every factor at its lowest, centre and highest design level
-(natural units, the study's base parameter set); a force equal at all three to ``RTOL`` is
-flagged. About a second per setting.
+(natural units, the study's base parameter set; the centre is the design's, coded 0: the
+geometric mean of a log-scale factor's levels, :class:`engine.factors.Coding`); a force
+equal at all three to ``RTOL`` is flagged. About a second per setting.
 """
 
 from __future__ import annotations
@@ -20,12 +21,14 @@ SETTINGS = ("lowest", "centre", "highest")
 
 
 def design_settings(study: Any) -> dict[str, dict[str, float]]:
-    """``{"lowest"|"centre"|"highest": {factor: value}}`` over the study's design points."""
-    table = study.build_design().table
+    """``{"lowest"|"centre"|"highest": {factor: value}}`` over the study's design points:
+    each factor's smallest and largest design value, and the design's centre (coded 0)."""
+    design = study.build_design()
     names = study.factor_names
-    lo = {n: float(table[n].min()) for n in names}
-    hi = {n: float(table[n].max()) for n in names}
-    return {"lowest": lo, "centre": {n: (lo[n] + hi[n]) / 2 for n in names}, "highest": hi}
+    lo = {n: float(design.table[n].min()) for n in names}
+    hi = {n: float(design.table[n].max()) for n in names}
+    centre = design.coding().centre
+    return {"lowest": lo, "centre": {n: float(centre[n]) for n in names}, "highest": hi}
 
 
 def held_forces(study: Any) -> list[Any]:
