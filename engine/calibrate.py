@@ -245,11 +245,12 @@ class _Scale:
     """Scaled search variables: log for positive parameters, half-range otherwise."""
 
     def __init__(self, params, param_bounds, x0):
-        from engine.params import parameter_spec
+        from engine.params import parameter_spec, refuse_inactive
 
         if not param_bounds:
             raise InputError("param_bounds: give at least one parameter path")
         self.paths = list(param_bounds)
+        refuse_inactive(params, self.paths, "calibrated parameter")  # before any simulation
         self.bounds: dict[str, tuple[float, float] | None] = {}
         self.start = {}
         self.log = {}

@@ -699,10 +699,11 @@ def simulation_evaluator(
         ``evaluate(settings) -> dict``; raises SolverError when a run fails.
         ``evaluate.cache`` is the cache, ``evaluate.n_runs`` counts simulations.
     """
-    from engine.params import parameter_spec
+    from engine.params import parameter_spec, refuse_inactive
 
     for path in factor_paths.values():
         parameter_spec(path)  # raises ParameterError for unknown paths
+    refuse_inactive(base_params, factor_paths.values(), "factor")
     forces = [fk for r in responses if (fk := _parse_force_key(r)) is not None]
     unknown = [r for r in responses if "@" not in r and r not in SPECTRUM_RESPONSES]
     if unknown:

@@ -47,7 +47,7 @@ import dataclasses
 import difflib
 import math
 import tomllib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -958,3 +958,14 @@ def inactive_paths(params: Params) -> dict[str, str]:
         add(_PINK_PATHS, "excitation.kind = 'sine': the command is the sine stroke "
             "excitation.sine_frequency, excitation.sine_amplitude")  # fmt: skip
     return out
+
+
+def refuse_inactive(params: Params, paths: Iterable[str], what: str) -> None:
+    """Refuse a parameter the model does not read under the options of ``params``
+    (:func:`inactive_paths`) before anything is simulated: :class:`ParameterError`
+    ``"{what} {path} is not used by the model: {reason}"`` for the first such path
+    (``what`` names the role, e.g. ``--param`` of ``damperlab calibrate``)."""
+    unused = inactive_paths(params)
+    for path in paths:
+        if path in unused:
+            raise ParameterError(f"{what} {path} is not used by the model: {unused[path]}")
