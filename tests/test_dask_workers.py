@@ -4,6 +4,8 @@ Dask's own guard (a pipe that a thread of the worker reads) needs the GIL, so a 
 whose task holds the GIL outlived a killed study by the length of that task. The worker
 under test holds the GIL in libc's ``sleep`` (called through ``ctypes.PyDLL``, which keeps
 the GIL), so only a guard that needs no Python code in the worker can end it in time.
+A whole ``damperlab run --executor dask`` killed with ``kill -9``:
+tests/test_study_reliability.py.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 
 import psutil
 import pytest
+from test_study_reliability import _alive
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -41,19 +44,12 @@ if __name__ == "__main__":
 """
 
 
-def _alive(pid: int) -> bool:
-    try:
-        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
-    except psutil.NoSuchProcess:
-        return False
-
-
 def _gone_within(pids: list[int], seconds: float) -> list[int]:
     """The PIDs still alive after waiting up to ``seconds`` for all of them to end."""
     end = time.monotonic() + seconds
-    while any(_alive(p) for p in pids) and time.monotonic() < end:
+    while _alive(pids) and time.monotonic() < end:
         time.sleep(0.1)
-    return [p for p in pids if _alive(p)]
+    return _alive(pids)
 
 
 def _env() -> dict[str, str]:
@@ -90,42 +86,4 @@ def test_a_dask_worker_holding_the_gil_ends_with_its_killed_parent(tmp_path, sig
             if pid is not None:
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(pid, signal.SIGKILL)
-        proc.communicate()
-
-
-def test_kill_9_of_a_dask_run_leaves_no_worker(tmp_path):
-    from test_study_runner import mini
-
-    study = tmp_path / "mini.toml"
-    study.write_text(mini(duration=2.0))
-    args = ["run", str(study), "--out", str(tmp_path / "o"), "--json"]
-    args += ["--executor", "dask", "--workers", "2"]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "engine", *args],
-        cwd=tmp_path,
-        env=_env(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    family: list[int] = []
-    try:
-        me = psutil.Process(proc.pid)
-        end = time.monotonic() + 120
-        workers: list[psutil.Process] = []
-        while time.monotonic() < end and proc.poll() is None:
-            kids = me.children(recursive=True)
-            workers = [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
-            if len(workers) >= 2 and all(w.cpu_percent(0.2) > 5 for w in workers):
-                family = [k.pid for k in kids]  # simulating: workers and resource tracker
-                break
-            time.sleep(0.1)
-        assert len(workers) >= 2, ("the cluster never started", proc.poll())
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(10)
-        assert _gone_within(family, 5.0) == [], "processes outlived the killed run"
-    finally:
-        for pid in [proc.pid, *family]:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGKILL)
         proc.communicate()

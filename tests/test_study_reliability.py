@@ -327,21 +327,33 @@ def _alive(pids: list[int]) -> list[int]:
     return out
 
 
-def test_kill_9_of_the_study_ends_its_forkserver_tracker_and_workers(finished, tmp_path):
+def _workers(me: psutil.Process, executor: str) -> tuple[list[psutil.Process], list[int]]:
+    """The study's simulating workers (the forkserver's children; a ``LocalCluster``'s
+    spawned processes, once busy) and every PID of its process family."""
+    kids = me.children(recursive=True)
+    if executor == "local":
+        servers = [k for k in kids if "forkserver" in " ".join(k.cmdline())]
+        workers = [w for s in servers for w in s.children()]
+    else:
+        workers = [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
+        workers = workers if all(w.cpu_percent(0.2) > 5 for w in workers) else []
+    return workers, [k.pid for k in kids] + [w.pid for w in workers]
+
+
+@pytest.mark.parametrize("executor", ["local", "dask"])
+def test_kill_9_of_the_study_ends_its_forkserver_tracker_and_workers(finished, tmp_path, executor):
     out = _copy(finished, tmp_path / "o", drop=4)
     args = ["run", str(finished[0]), "--out", str(out), "--json", "--workers", "2"]
-    proc = _launch(tmp_path, args, tmp_path, module=True)
+    proc = _launch(tmp_path, [*args, "--executor", executor], tmp_path, module=True)
     family: list[int] = []
     try:
         me = psutil.Process(proc.pid)
-        end = time.monotonic() + 90
+        end = time.monotonic() + 120
         workers: list[psutil.Process] = []
         while time.monotonic() < end and proc.poll() is None:
-            kids = me.children(recursive=True)
-            servers = [k for k in kids if "forkserver" in " ".join(k.cmdline())]
-            workers = [w for s in servers for w in s.children()]
+            workers, pids = _workers(me, executor)
             if len(workers) >= 2:
-                family = [k.pid for k in kids] + [w.pid for w in workers]
+                family = pids
                 break
             time.sleep(0.05)
         assert len(workers) >= 2, "the pool never started"
