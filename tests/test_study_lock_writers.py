@@ -138,6 +138,18 @@ def test_the_cli_writers_are_one_line_exit_2(held, args, capsys, monkeypatch):
     assert _files(out) == before
 
 
+def test_optimize_is_refused_in_one_line_without_offering_a_wait(held, tmp_path, capsys):
+    out, pid = held
+    study_file = tmp_path / "k.toml"
+    study_file.write_text(STUDY.replace("HOLD", 'hold = "none"'))
+    before = _files(out)
+    assert main(["optimize", str(study_file), "--out", str(out), "--json"]) == 2
+    cap = capsys.readouterr()
+    (line,) = cap.err.strip().splitlines()
+    assert str(out) in line and f"pid {pid} " in line and "--wait" not in line
+    assert cap.out == "" and _files(out) == before
+
+
 def test_the_apps_search_job_fails_with_the_message(held):
     from app.jobs import Job
     from app.searches import search_work

@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     from engine.errors import InputError, StudyError
     from engine.report import write_report, write_study_outputs
     from engine.study.analysis import analyse
-    from engine.study.lock import study_lock
+    from engine.study.lock import RETRY_ADVICE, study_lock
     from engine.study.outputs import default_out_dir, prepare_out_dir
     from engine.study.pipeline import run_pipeline
     from engine.study.search import search_executor, search_study
@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     say = (lambda *a: print(*a, file=sys.stderr)) if not args.json else (lambda *a: None)
 
     prepare_out_dir(out)
-    with study_lock(out):  # one writer: the study's runs and the search's simulations
+    with study_lock(out, advice=RETRY_ADVICE):  # the study's runs, the search's, its files
         analysis = None
         if (out / "runs.sqlite").is_file():
             with RunStore(out, readonly=True) as st:

@@ -31,6 +31,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from engine.study.lock import LOCK_NAME
+
 OUTPUTS_JSON = "outputs.json"
 #: libraries whose version changes what an analysis computes or a report draws
 LIBRARIES = ("numpy", "scipy", "pandas", "plotly", "openpyxl", "numba", "statsmodels")
@@ -46,6 +48,7 @@ NOT_INPUTS = frozenset(
         "figures",
         "study.toml",
         "study.json",
+        LOCK_NAME,  # the writer's lock: its holder's line changes with every run
     }
 )
 _ENGINE = Path(__file__).resolve().parent.parent
