@@ -39,6 +39,18 @@ with study_lock(sys.argv[1]):
 """
 
 
+PROBE = """\
+import sys
+from engine.errors import StudyBusy
+from engine.study.lock import study_lock
+try:
+    with study_lock(sys.argv[1]):
+        print("free")
+except StudyBusy as exc:
+    print(exc)
+"""
+
+
 def _env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), str(TESTS)])}
 
@@ -109,7 +121,38 @@ def _morris(study, out):
     return morris_study(study, out, trajectories=2, executor=cf.ThreadPoolExecutor(1))
 
 
-@pytest.mark.parametrize("writer", [_search, _path, _follow_up, _morris])
+def _evaluator(study, out):
+    from engine.study.search import study_evaluator
+
+    return study_evaluator(study, out)
+
+
+def _probe(out: Path) -> str:
+    """What another process is told when it asks for the folder's lock: ``free`` or the
+    refusal."""
+    return subprocess.run(
+        [sys.executable, "-c", PROBE, str(out)],
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    ).stdout.strip()
+
+
+def test_a_direct_evaluator_holds_the_folder_until_it_is_closed(done):
+    from engine.study.search import study_evaluator
+
+    evaluate = study_evaluator(_study(), done)
+    try:
+        busy = _probe(done)
+        assert busy.startswith(f"study folder {done} is in use by pid {os.getpid()} ")
+    finally:
+        evaluate.close()
+    assert _probe(done) == "free"
+
+
+@pytest.mark.parametrize("writer", [_search, _path, _follow_up, _morris, _evaluator])
 def test_every_writer_is_refused_while_another_holds_the_folder(held, writer):
     out, pid = held
     before = _files(out)

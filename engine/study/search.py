@@ -58,7 +58,7 @@ from engine.factors import Factor
 from engine.io import dumps, to_jsonable, write_text_atomic
 from engine.study.analysis import force_limits, response_values, spectrum_of
 from engine.study.execution import execute, open_executor
-from engine.study.lock import one_writer
+from engine.study.lock import RETRY_ADVICE, one_writer, study_lock
 from engine.study.pipeline import run_pipeline
 from engine.study.planning import baseline_run, point_run
 from engine.study.store import RunStore
@@ -187,7 +187,9 @@ def study_evaluator(
     executor : concurrent.futures.Executor, optional
         Where a missing run is simulated; default in this process. Thread-safe: searches
         may call it from several threads (one store connection per thread; a point asked
-        for by two threads at once is simulated once).
+        for by two threads at once is simulated once). It holds the folder's lock
+        (:func:`engine.study.lock.study_lock`) from here to ``evaluate.close()``: a
+        folder another process writes is refused (:class:`engine.errors.StudyBusy`).
     progress : callable, optional
         ``progress({"key", "settings", "status": "stored"|"simulated", "wall_s"})`` after
         each evaluation that reached the store.
@@ -203,13 +205,21 @@ def study_evaluator(
     from engine.signal import band_peak_db, band_rms, soft_peak_db
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     ex = executor if executor is not None else _Inline()
     band = objective_band(study)
+    held = contextlib.ExitStack()  # one writer until close()
+    held.enter_context(study_lock(out, advice=RETRY_ADVICE, create=True))
     local = threading.local()
     lock = threading.Lock()
     inflight: dict[str, threading.Lock] = {}
     memo: dict[str, dict[str, Any]] = {}
+
+    def close() -> None:
+        for st in stores:
+            with contextlib.suppress(Exception):
+                st.close()
+        stores.clear()
+        held.close()  # the folder's lock
 
     def store() -> RunStore:
         st = getattr(local, "store", None)
@@ -219,7 +229,11 @@ def study_evaluator(
         return st
 
     stores: list[RunStore] = []
-    base_rec = store().get(baseline_run(study).key)
+    try:
+        base_rec = store().get(baseline_run(study).key)
+    except BaseException:
+        close()
+        raise
     names = set(study.factor_names)
 
     def evaluate(settings: Mapping[str, float]) -> dict[str, Any]:
@@ -279,12 +293,6 @@ def study_evaluator(
                 }
             )
         return resp
-
-    def close() -> None:
-        for st in stores:
-            with contextlib.suppress(Exception):
-                st.close()
-        stores.clear()
 
     evaluate.n_calls = 0  # type: ignore[attr-defined]
     evaluate.n_simulated = 0  # type: ignore[attr-defined]
