@@ -52,8 +52,11 @@ else:
     ):
 
         def work(job, out_dir, images):
+            from engine.study.lock import RETRY_ADVICE, study_lock
+
             job.report(0.1, "analysing the stored runs and drawing the figures")
-            return report_from_dir(out_dir, images=images)
+            with study_lock(out_dir, advice=RETRY_ADVICE):  # one writer per folder
+                return report_from_dir(out_dir, images=images)
 
         state.set_job("report", Job("report", work, str(out), bool(images)))
         st.rerun()
