@@ -271,3 +271,26 @@ def test_a_path_and_a_search_on_one_folder_in_two_processes(tmp_path):
         new = st.attempts()[n_before:]
     keys = [a["key"] for a in new]
     assert len(keys) == len(set(keys)) == d["simulated"] > 0  # each run once
+
+
+def test_run_holds_the_folder_while_it_writes_its_report(tmp_path, monkeypatch, capsys):
+    import engine.report
+
+    study_file = tmp_path / "k.toml"
+    study_file.write_text(STUDY.replace("HOLD", 'hold = "none"'))
+    out = tmp_path / "out"
+    seen: list[str] = []
+    write = engine.report.write_study_outputs
+
+    def probing(outcome, **kw):  # what another process is told while the report is written
+        seen.append(_probe(out))
+        return write(outcome, **kw)
+
+    monkeypatch.setattr(engine.report, "write_study_outputs", probing)
+    monkeypatch.setenv("PYTHONPATH", _env()["PYTHONPATH"])
+    assert main(["run", str(study_file), "--out", str(out), "--workers", "1", "--json"]) == 0
+    capsys.readouterr()
+    (msg,) = seen
+    assert msg.startswith(f"study folder {out} is in use by pid {os.getpid()} ")
+    assert "--wait" in msg  # damperlab run offers it
+    assert _probe(out) == "free"
