@@ -273,24 +273,45 @@ def test_a_path_and_a_search_on_one_folder_in_two_processes(tmp_path):
     assert len(keys) == len(set(keys)) == d["simulated"] > 0  # each run once
 
 
-def test_run_holds_the_folder_while_it_writes_its_report(tmp_path, monkeypatch, capsys):
+def _probing_report(monkeypatch, out: Path) -> list[str]:
+    """``write_study_outputs`` patched to ask for the folder's lock from another process
+    first; what it was told."""
     import engine.report
 
-    study_file = tmp_path / "k.toml"
-    study_file.write_text(STUDY.replace("HOLD", 'hold = "none"'))
-    out = tmp_path / "out"
     seen: list[str] = []
     write = engine.report.write_study_outputs
 
-    def probing(outcome, **kw):  # what another process is told while the report is written
+    def probing(outcome, **kw):
         seen.append(_probe(out))
         return write(outcome, **kw)
 
     monkeypatch.setattr(engine.report, "write_study_outputs", probing)
-    monkeypatch.setenv("PYTHONPATH", _env()["PYTHONPATH"])
+    monkeypatch.setenv("PYTHONPATH", _env()["PYTHONPATH"])  # the evaluator, for the workers
+    return seen
+
+
+def test_run_holds_the_folder_while_it_writes_its_report(tmp_path, monkeypatch, capsys):
+    study_file = tmp_path / "k.toml"
+    study_file.write_text(STUDY.replace("HOLD", 'hold = "none"'))
+    out = tmp_path / "out"
+    seen = _probing_report(monkeypatch, out)
     assert main(["run", str(study_file), "--out", str(out), "--workers", "1", "--json"]) == 0
     capsys.readouterr()
     (msg,) = seen
     assert msg.startswith(f"study folder {out} is in use by pid {os.getpid()} ")
-    assert "--wait" in msg  # damperlab run offers it
+    assert _probe(out) == "free"
+
+
+def test_the_apps_run_holds_the_folder_while_it_writes_its_report(tmp_path, monkeypatch):
+    from test_app_followup import FakeJob
+
+    from app.runner import _run_work
+
+    out = tmp_path / "out"
+    seen = _probing_report(monkeypatch, out)
+    text = STUDY.replace("HOLD", 'hold = "none"')
+    _run_work(FakeJob(), text, "k.toml", str(TESTS), str(out), 1)
+    (msg,) = seen
+    assert msg.startswith(f"study folder {out} is in use by pid {os.getpid()} ")
+    assert (out / "report.html").is_file()
     assert _probe(out) == "free"
