@@ -78,3 +78,82 @@ def test_compensation_waits_for_the_baseline_and_says_so(tmp_path: Path):
     )
     s = study_status(study, None)
     assert s.planned == 1 and "baseline" in s.note
+
+
+ROBUST = (
+    STUDY.replace("scatter_seeds = 1", "scatter_seeds = 0")
+    + """
+[[noise]]
+path = "fluid.chi"
+low = 1e-6
+high = 1e-4
+scale = "log"
+[[noise]]
+path = "damper.friction_max"
+low = 20.0
+high = 60.0
+distribution = "uniform"
+[robust]
+array = "crossed"
+samples = 4
+seed_pairs = 3
+"""
+)
+
+
+def test_robust_runs_are_counted_by_kind_and_recognised_in_the_store(tmp_path: Path):
+    from engine.study.robust_planning import (
+        monte_carlo_runs,
+        noise_samples,
+        plan_robust_runs,
+        seed_pair_runs,
+    )
+    from engine.study.status import KINDS, LATER
+
+    study = parse_study(ROBUST, source="robust.toml")
+    base = baseline_run(study)
+    design = plan_runs(study)
+    array = plan_robust_runs(study)
+    z = noise_samples(study)
+    nominal, robust = {"Q2": 6.0, "P2": 3.0}, {"Q2": 8.0, "P2": 2.0}
+    pairs = seed_pair_runs(study, nominal)
+    mc_base = monte_carlo_runs(study, "baseline", None, z)
+    mc_nom = monte_carlo_runs(study, "nominal", nominal, z)
+    mc_rob = monte_carlo_runs(study, "robust", robust, z)
+    # 9-run CCD + baseline; 9 x 4 crossed array; 2 x 3 seed pairs; 3 x 4 Monte Carlo
+    s = study_status(study, None)
+    assert (len(design), len(array)) == (9, 36)
+    assert s.planned == 1 + 9 + 36 + 6 + 12 == s.to_simulate
+    counts = s.kind_counts()
+    assert {k: c["planned"] for k, c in counts.items()} == {
+        "baseline": 1, "design": 9, "noise array": 36, "seed pair": 6, "Monte Carlo": 12
+    }  # fmt: skip
+    later = [r for r in s.runs if not r.plan.key]  # the optima's runs: settings unknown
+    assert len(later) == 3 + 4 + 4 and {r.message for r in later} == {LATER}
+    with RunStore(tmp_path) as st:
+        for p in [base, *design, *array[:30], *pairs, *mc_base, *mc_nom[:3], *mc_rob[:2]]:
+            _put(st, p)
+        _put(st, array[30], ok=False)
+        _put(st, confirm_run(study, nominal, None))  # the study's confirmation: extra
+        s = study_status(study, st)
+    counts = s.kind_counts()
+    assert counts["noise array"] == {"planned": 36, "stored": 31, "to_simulate": 5}
+    assert counts["seed pair"] == {"planned": 6, "stored": 6, "to_simulate": 0}
+    assert counts["Monte Carlo"] == {"planned": 12, "stored": 4 + 3 + 2, "to_simulate": 3}
+    assert (s.planned, s.stored, s.to_simulate, s.failed) == (64, 56, 8, 1)
+    assert all(r.plan.key for r in s.runs)  # every optimum recognised by its runs
+    keys = {r.plan.key: r for r in s.runs}
+    assert {keys[p.key].plan.label for p in mc_rob} == {f"robust {i}" for i in range(1, 5)}
+    assert {keys[p.key].plan.label for p in mc_nom} == {f"nominal {i}" for i in range(1, 5)}
+    assert (s.current_extra, s.stale) == (1, 0)
+    table = s.table(extra=True)
+    assert (
+        list(table["Kind"]).count("confirmation") == 1 and table["Kind"].iloc[-1] == "confirmation"
+    )
+    assert set(table["Kind"]) <= set(KINDS.values())
+    assert len(s.table()) == s.planned
+
+
+def test_a_study_without_noise_plans_no_robust_run():
+    s = study_status(parse_study(STUDY, source="status.toml"), None)
+    assert set(s.kind_counts()) == {"baseline", "design", "scatter seed"}

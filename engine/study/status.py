@@ -2,11 +2,20 @@
 
 Pure reading: no simulation, no writing. A stored run *applies* when its key (its complete
 inputs with the model version) is one the study plans today.
+
+A robust study (``[[noise]]``) also plans its noise array, the Monte Carlo (the baseline,
+the nominal and the robust optimum under each noise sample) and the seed pairs (the
+baseline and the nominal optimum at the noise's mean). The nominal and the robust
+optimum come from the analysis, which this module does not run: their runs are
+recognised in the store by their inputs (a stored setting whose runs are exactly that
+setting's Monte-Carlo or seed-pair plans), and until they are stored they are counted as
+placeholders (:data:`LATER`: no key yet, their settings unknown).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import pandas as pd
 
@@ -16,6 +25,21 @@ from engine.study.store import RunStore
 
 #: status of a planned run that the store lacks
 MISSING = "to run"
+#: message of a planned run whose setting the analysis has not chosen yet (no key)
+LATER = "its setting comes from the robust analysis (after the noise array)"
+#: what the Run page calls each role of a run (its Kind column)
+KINDS = {
+    "baseline": "baseline",
+    "design": "design",
+    "scatter": "scatter seed",
+    "confirm": "confirmation",
+    "search": "search point",
+    "followup": "follow-up",
+    "path": "path",
+    "robust": "noise array",
+    "montecarlo": "Monte Carlo",
+    "pair": "seed pair",
+}
 
 
 @dataclass(frozen=True)
@@ -76,14 +100,27 @@ class StudyStatus:
         """Planned runs in the store (ok or failed): the ones that still apply."""
         return self.ok + self.failed
 
-    def table(self, running: bool = False) -> pd.DataFrame:
-        """Role, Run, the factor settings, Seed, Status (``running`` instead of
-        :data:`MISSING` while a job works on the study), Message, Key (the full key)."""
-        rows = []
+    def kind_counts(self) -> dict[str, dict[str, int]]:
+        """Per :data:`KINDS` label of the planned runs: ``planned``, ``stored`` (ok or
+        failed) and ``to_simulate`` (plan order of first appearance)."""
+        out: dict[str, dict[str, int]] = {}
         for r in self.runs:
+            c = out.setdefault(kind_of(r.plan), {"planned": 0, "stored": 0, "to_simulate": 0})
+            c["planned"] += 1
+            c["stored" if r.status != MISSING else "to_simulate"] += 1
+        return out
+
+    def table(self, running: bool = False, extra: bool = False) -> pd.DataFrame:
+        """Kind (:data:`KINDS`), Role, Run, the factor settings, Seed, Status (``running``
+        instead of :data:`MISSING` while a job works on the study), Message, Key (the full
+        key; empty for a run the analysis has not chosen yet). ``extra``: the current
+        extra runs (confirmations, search points) follow the planned ones."""
+        rows = []
+        for r in (*self.runs, *(self.extra if extra else ())):
             status = "running" if running and r.status == MISSING else r.status
             rows.append(
                 {
+                    "Kind": kind_of(r.plan),
                     "Role": r.plan.role,
                     "Run": r.plan.label,
                     **dict(r.plan.settings),
@@ -96,9 +133,17 @@ class StudyStatus:
         return pd.DataFrame(rows)
 
 
+def kind_of(plan: PlannedRun) -> str:
+    """The Run page's name of a run's role (:data:`KINDS`; an unknown role as it is)."""
+    return KINDS.get(plan.role, plan.role)
+
+
 def study_status(study, store: RunStore | None) -> StudyStatus:
     """The study's planned runs with their state in ``store`` (None: no store yet), and how
-    many other stored runs are current (confirmation, search points) or stale."""
+    many other stored runs are current (confirmation, search points) or stale.
+
+    A robust study's runs follow the design's: the noise array, the seed pairs and the
+    Monte Carlo (see the module)."""
     base = baseline_run(study)
     base_rec = store.get(base.key) if store is not None else None
     note = ""
@@ -106,15 +151,17 @@ def study_status(study, store: RunStore | None) -> StudyStatus:
         planned = [base, *plan_runs(study, base_rec)]
     except DamperlabError as exc:  # compensation needs the baseline first
         planned, note = [base], str(exc)
-    recs = store.get_many(r.key for r in planned) if store is not None else {}
+    keys = frozenset(store.keys()) if store is not None else frozenset()
+    if study.robust is not None:
+        planned += _robust_plans(study, store, keys - {p.key for p in planned})
+    recs = store.get_many(r.key for r in planned if r.key) if store is not None else {}
     runs = []
     for p in planned:
-        rec = recs.get(p.key)
+        rec = recs.get(p.key) if p.key else None
         if rec is None:
-            runs.append(RunStatus(p, MISSING))
+            runs.append(RunStatus(p, MISSING, "" if p.key else LATER))
         else:
             runs.append(RunStatus(p, rec.status, rec.message))
-    keys = frozenset(store.keys()) if store is not None else frozenset()
     others = keys - {p.key for p in planned}
     extra = []
     if others:
@@ -132,3 +179,108 @@ def study_status(study, store: RunStore | None) -> StudyStatus:
                 extra.append(RunStatus(match, rec.status, rec.message))
     current = len(extra)
     return StudyStatus(tuple(runs), current, len(others) - current, note, keys, tuple(extra))
+
+
+# ----------------------------------------------------------------------------- robust
+#: the last few robust plans (the Run page polls one Study object every second):
+#: ``id(study) -> (study, array and baseline plans, noise samples)``
+_ROBUST_CACHE: dict[int, tuple[Any, list[PlannedRun], Any]] = {}
+
+
+def _fixed_robust_plans(study) -> tuple[list[PlannedRun], Any]:
+    """The robust runs the study alone decides: the noise array, the baseline under each
+    noise sample, the baseline's seed pairs; and the noise samples (coded)."""
+    hit = _ROBUST_CACHE.get(id(study))
+    if hit is not None and hit[0] is study:
+        return hit[1], hit[2]
+    from engine.study.robust_planning import (
+        monte_carlo_runs,
+        noise_samples,
+        plan_robust_runs,
+        seed_pair_runs,
+    )
+
+    rb = study.robust
+    plans = plan_robust_runs(study)
+    z = noise_samples(study) if rb.samples > 0 else None
+    if rb.seed_pairs >= 2:  # the baseline's half does not depend on the nominal optimum
+        plans += seed_pair_runs(study, baseline_run(study).settings)[: rb.seed_pairs]
+    if z is not None:
+        plans += monte_carlo_runs(study, "baseline", None, z)
+    if len(_ROBUST_CACHE) >= 4:
+        _ROBUST_CACHE.pop(next(iter(_ROBUST_CACHE)))
+    _ROBUST_CACHE[id(study)] = (study, plans, z)
+    return plans, z
+
+
+def _robust_plans(study, store: RunStore | None, others: frozenset[str]) -> list[PlannedRun]:
+    """A robust study's planned runs after the design's (see the module): the fixed ones,
+    then the nominal optimum's seed pairs and Monte Carlo and the robust optimum's Monte
+    Carlo, each either recognised among ``others`` (stored keys outside the plan) or a
+    placeholder without a key."""
+    from engine.study.robust_planning import MC_SEED_OFFSET, monte_carlo_runs, seed_pair_runs
+
+    rb = study.robust
+    fixed, z = _fixed_robust_plans(study)
+    others = others - {p.key for p in fixed}
+    n_pairs = rb.seed_pairs if rb.seed_pairs >= 2 else 0
+    n_mc = 0 if z is None else len(z)
+    seed0 = study.simulation.seed
+    # stored runs at the Monte Carlo's or the seed pairs' seeds, grouped by setting
+    groups: dict[tuple[float, ...], set[str]] = {}
+    if others and store is not None and (n_mc or n_pairs):
+        for key, rec in store.get_many(others).items():
+            seed = int((rec.inputs.get("params") or {}).get("excitation.seed", -1))
+            if (
+                seed0 + MC_SEED_OFFSET <= seed < seed0 + MC_SEED_OFFSET + n_mc
+                or seed0 < seed <= seed0 + n_pairs
+            ):
+                try:
+                    at = tuple(rec.settings(study.factors).values())
+                except (KeyError, TypeError, ValueError):
+                    continue
+                groups.setdefault(at, set()).add(key)
+    # the nominal optimum: the setting with seed pairs (without seed pairs, the Monte
+    # Carlo alone cannot tell the two optima apart: both are called "optimum")
+    slots: dict[str, tuple[list[PlannedRun], list[PlannedRun]]] = {}
+    for at, got in groups.items():
+        settings = dict(zip(study.factor_names, at, strict=True))
+        try:
+            pairs = seed_pair_runs(study, settings)[n_pairs:] if n_pairs else []
+            mc = monte_carlo_runs(study, "nominal", settings, z) if n_mc else []
+        except DamperlabError:
+            continue
+        if "nominal" not in slots and got & {p.key for p in pairs}:
+            slots["nominal"] = (pairs, mc)
+        elif "robust" not in slots and got & {p.key for p in mc}:
+            slots["robust"] = ([], _relabel(mc, "robust" if n_pairs else "optimum"))
+        elif not n_pairs and "nominal" not in slots and got & {p.key for p in mc}:
+            slots["nominal"] = ([], _relabel(mc, "optimum"))
+    pairs_seeds = [seed0 + i for i in range(1, n_pairs + 1)]
+    nominal = slots.get("nominal") or (
+        _later("pair", "nominal seed", pairs_seeds),
+        _later("montecarlo", "nominal", _mc_seeds(seed0, n_mc)),
+    )
+    robust = slots.get("robust") or ([], _later("montecarlo", "robust", _mc_seeds(seed0, n_mc)))
+    return [*fixed, *nominal[0], *nominal[1], *robust[1]]
+
+
+def _mc_seeds(seed0: int, n: int) -> list[int]:
+    from engine.study.robust_planning import MC_SEED_OFFSET
+
+    return [seed0 + MC_SEED_OFFSET + i for i in range(n)]
+
+
+def _relabel(plans: list[PlannedRun], label: str) -> list[PlannedRun]:
+    """Monte-Carlo runs of one setting labelled ``label i``."""
+    import dataclasses
+
+    return [dataclasses.replace(p, label=f"{label} {p.row.get('Sample', '')}") for p in plans]
+
+
+def _later(role: str, label: str, seeds: list[int]) -> list[PlannedRun]:
+    """Placeholders of runs whose setting the analysis has not chosen yet (no key)."""
+    return [
+        PlannedRun(role, f"{label} {s if role == 'pair' else i + 1}", {}, s, "", {}, {})
+        for i, s in enumerate(seeds)
+    ]
