@@ -15,6 +15,7 @@ import copy
 from typing import Any
 
 from engine.errors import DamperlabError, InputError
+from engine.factors import SCALES as FACTOR_SCALES
 from engine.rsm.terms import MODELS as MODEL_NAMES
 from engine.study import spec
 
@@ -272,3 +273,75 @@ def engine_study(draft: dict[str, Any], source: str = "study") -> Any:
     from engine.study.spec import parse_study
 
     return parse_study(to_toml(draft), source=source, base_dir=studies_dir())
+
+
+# ----------------------------------------------------------------------------- noise
+# The [[noise]] tables and the [robust] table of a robust study (docs/robust.md): the
+# Study page edits them as rows; every check is the engine's (engine_study).
+
+NOISE_DISTRIBUTIONS = spec.NOISE_DISTRIBUTIONS
+ARRAYS = spec.ARRAYS
+ROBUST_OBJECTIVES = spec.ROBUST_OBJECTIVES
+NOISE_TERMS = spec.NOISE_TERMS
+SCALES = FACTOR_SCALES
+#: the noise editor's columns: the [[noise]] keys it edits (``from`` shown, not edited)
+NOISE_COLUMNS = ("path", "name", "low", "high", "scale", "distribution", "sd", "from")
+
+
+def noise_rows(draft: dict[str, Any]) -> list[dict[str, Any]]:
+    """The draft's ``[[noise]]`` entries as editor rows (:data:`NOISE_COLUMNS`; a key the
+    entry leaves out is None: it takes the engine's default)."""
+    return [{c: n.get(c) for c in NOISE_COLUMNS} for n in draft.get("noise") or []]
+
+
+def _blank(v: Any) -> bool:
+    return v is None or (isinstance(v, float) and v != v) or (isinstance(v, str) and not v.strip())
+
+
+def noise_from_rows(
+    rows: list[dict[str, Any]], old: list[dict[str, Any]], index: list[Any] | None = None
+) -> list[dict[str, Any]]:
+    """``[[noise]]`` entries from edited rows. ``index[j]``: the position in ``old`` that
+    row ``j`` was shown from (the editor's index; default ``j``; a new row has none), so
+    the row keeps that entry's other keys (e.g. ``unit``). A blank cell leaves its key
+    out (the engine's default); a row with nothing in it is dropped. Nothing is checked
+    here: the engine checks the study."""
+    out = []
+    for j, row in enumerate(rows):
+        if all(_blank(row.get(c)) for c in NOISE_COLUMNS):
+            continue
+        i = j if index is None else index[j]
+        was = old[i] if isinstance(i, int) and 0 <= i < len(old) else {}
+        entry = dict(was)
+        for c in NOISE_COLUMNS:
+            v = row.get(c)
+            if _blank(v):
+                entry.pop(c, None)
+            elif c in ("low", "high", "sd"):
+                entry[c] = float(v)
+            else:
+                entry[c] = str(v).strip()
+        if "name" not in was and entry.get("name") == short_name(str(entry.get("path", ""))):
+            entry.pop("name")  # the default name: left out, as the file had it
+        out.append(entry)
+    return out
+
+
+def noise_field_rows(message: str, draft: dict[str, Any]) -> str:
+    """The engine's refusal with each ``noise[i]`` it names read as the editor's row
+    (``noise[0]`` is row 1, its parameter) — the engine counts from 0."""
+    import re
+
+    noise = draft.get("noise") or []
+
+    def row(m: re.Match) -> str:
+        i = int(m.group(1))
+        path = noise[i].get("path", "") if i < len(noise) else ""
+        return f"{m.group(0)} (row {i + 1}{', ' + str(path) if path else ''})"
+
+    return re.sub(r"noise\[(\d+)\]", row, message, count=1)
+
+
+def is_robust_refusal(message: str) -> bool:
+    """True when the engine's refusal is about the noise factors or the [robust] table."""
+    return any(w in message for w in (": noise", ": robust", "noise factor"))

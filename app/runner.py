@@ -70,19 +70,21 @@ QUEUED = "queued"
 RUNNING = "running"
 
 
-def status_table(status: Any, workers: int = 0) -> pd.DataFrame:
+def status_table(status: Any, workers: int = 0, extra: bool = False) -> pd.DataFrame:
     """Every planned run with its state (:meth:`engine.study.status.StudyStatus.table`:
-    Role, Run, the factor settings, Seed, Status, Message, Key).
+    Kind, Role, Run, the factor settings, Seed, Status, Message, Key); ``extra``: the
+    stored confirmation and search runs after them.
 
     ``workers`` > 0 while a job simulates with that many worker processes: the pool
     takes the runs the store lacks in plan order (first in, first out), so the first
-    ``workers`` of them are ``running`` and the others ``queued``.
+    ``workers`` of them are ``running`` and the others ``queued`` (a run the robust
+    analysis has not chosen yet, without a key, stays ``to run``).
     """
-    table = status.table()
+    table = status.table(extra=extra)
     if workers > 0 and len(table):
         from engine.study.status import MISSING
 
-        todo = table.index[table["Status"] == MISSING]
+        todo = table.index[(table["Status"] == MISSING) & (table["Key"] != "")]
         table.loc[todo[:workers], "Status"] = RUNNING
         table.loc[todo[workers:], "Status"] = QUEUED
     return table
@@ -222,6 +224,14 @@ def _counters(status: Any, out: Path) -> None:
         + "A run applies when its complete inputs (parameters, seed, settings, model "
         "version) are unchanged; editing the study keeps every run that still applies."
     )
+    kinds = status.kind_counts()
+    if len(kinds) > 1:
+        st.caption(
+            "By kind (planned / stored / to simulate): "
+            + "; ".join(
+                f"{k} {c['planned']} / {c['stored']} / {c['to_simulate']}" for k, c in kinds.items()
+            )
+        )
 
 
 def _counters_fragment(study: Any, out: Path, running: bool) -> None:
@@ -273,7 +283,7 @@ def _progress_fragment(study: Any, out: Path) -> None:
                 st.rerun(scope="app")
         if status is None:
             return
-        table = status_table(status, getattr(job, "workers", 1) if running else 0)
+        table = status_table(status, getattr(job, "workers", 1) if running else 0, extra=True)
         st.dataframe(
             table,
             hide_index=True,
