@@ -339,7 +339,7 @@ def noise_field_rows(message: str, draft: dict[str, Any]) -> str:
         path = noise[i].get("path", "") if i < len(noise) else ""
         return f"{m.group(0)} (row {i + 1}{', ' + str(path) if path else ''})"
 
-    return re.sub(r"noise\[(\d+)\]", row, message, count=1)
+    return re.sub(r"noise\[(\d+)\](\.\w+)?", row, message, count=1)
 
 
 def is_robust_refusal(message: str) -> bool:

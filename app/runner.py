@@ -102,6 +102,11 @@ def load_results(study: Any, out_dir: Path) -> Any:
 
     with RunStore(out_dir, readonly=True) as store:
         result = analyse(study, store)
+        if study.robust is not None:  # the Optimize page's robust optimum (as the report's)
+            from engine.study.robust_analysis import analyse_robust
+
+            nominal = result.optimum.settings if result.optimum is not None else None
+            result.robust = analyse_robust(study, store, nominal_settings=nominal)
     table = result.fit_frame().copy()
     cube = study.coded_levels()
     meta = {

@@ -329,6 +329,9 @@ else:
     res = runner.study_result()
     study_opt = res if res is not None and meta.get("study") == res.study.name else None
     _two_optima(solution, study_opt, goal_dicts, names, units)
+    from app.views.robust import render_robust  # a study with noise factors only
+
+    render_robust(study_opt)
     _optimization_plot(fits, factors, goal_dicts, solution)
 
 # ------------------------------------------------------------------ follow-up designs, paths

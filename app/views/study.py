@@ -24,6 +24,12 @@ def _put(section: dict, key: str, value, default) -> None:
         section[key] = value
 
 
+def _set_study(data: dict, file_name: str = "", text: str = "") -> None:
+    """Open a draft; the Save-as field then shows its file name (not the last study's)."""
+    st.session_state.pop("study.save_as", None)
+    state.set_study(data, file_name, text)
+
+
 def _seed(name: str, value):
     key = state.wkey(PAGE, name)
     if key not in st.session_state:
@@ -53,7 +59,7 @@ with st.container(border=True):
         if st.button("Open", disabled=not choice, key="study.open"):
             with services.errors(f"Opening {choice}"):
                 data, file_name = open_study(choice)
-                state.set_study(data, file_name, read_text(file_name))
+                _set_study(data, file_name, read_text(file_name))
                 state.flash("success", f"Opened {file_name}.")
                 st.rerun()
     with c2:
@@ -81,12 +87,12 @@ with st.container(border=True):
                 st.rerun()
     with c3:
         if st.button("New: paper's study", key="study.new_paper"):
-            state.set_study(drafts.new_draft(), "", drafts.paper_study_text())
+            _set_study(drafts.new_draft(), "", drafts.paper_study_text())
             st.rerun()
         if st.button("New: empty", key="study.new_empty"):
             empty = drafts.new_draft()
             empty.update(name="new_study", description="", factors=[])
-            state.set_study(empty, "")
+            _set_study(empty, "")
             st.rerun()
     up = st.file_uploader(
         "…or upload a study file (TOML, read as data)", type=["toml"], key="study.upload"
@@ -94,7 +100,7 @@ with st.container(border=True):
     if up is not None and st.button("Load the uploaded file", key="study.load_upload"):
         with services.errors(f"Reading {up.name}"):
             data = draft_from_data(parse_toml_upload(up.getvalue(), up.name), up.name)
-            state.set_study(data, "", up.getvalue().decode("utf-8"))
+            _set_study(data, "", up.getvalue().decode("utf-8"))
             state.flash("success", f"Loaded {up.name}; save it to keep it in {studies_dir()}.")
             st.rerun()
     if state.unsaved():
@@ -891,8 +897,10 @@ else:
 
 st.subheader("Check")
 if not problems:
-    if refusal:
-        st.error(f"The study runner refuses this study: {drafts.noise_field_rows(refusal, study)}")
+    if refusal and drafts.is_robust_refusal(refusal):
+        st.error("The study runner refuses this study: see the noise factors above.")
+    elif refusal:
+        st.error(f"The study runner refuses this study: {refusal}")
     elif checked is not None:
         st.success(
             f"The study is valid: {checked.build_design().n_runs} design runs"

@@ -1,0 +1,278 @@
+"""AppTest of robust studies (issue 16) as a user meets them: the noise factors and the
+robust settings on the Study page (the shipped robust study opened and saved, a bad noise
+entry typed in), the robust runs counted by kind on the Run page, and the robust optimum
+beside the nominal one on the Optimize page; a study without noise shows nothing robust.
+
+The run uses a known function of control and noise factors instead of the simulation
+(``simulation.evaluator = "_robust_surface:evaluate"``), so the whole robust study (57
+runs) takes seconds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import shutil
+
+import pytest
+from test_app_support import ROOT, charts, errors, new_app
+
+from engine import formats as F
+from engine.study.spec import load_study, parse_study
+
+SHIPPED = ROOT / "studies" / "piston_intake_valve_robust.toml"
+
+TINY = """
+name = "robust_app"
+[[factors]]
+path = "valves.piston_intake.Q1"
+name = "Q1"
+low = 0.5
+high = 2.0
+[[factors]]
+path = "valves.piston_intake.P2"
+name = "P2"
+low = 1.5
+high = 3.5
+[design]
+type = "factorial"
+center = 1
+[simulation]
+duration = 1.0
+scatter_seeds = 0
+evaluator = "_robust_surface:evaluate"
+[[responses]]
+name = "vib"
+kind = "metric"
+metric = "vibration_db"
+[[responses]]
+name = "Fc_0.3"
+kind = "force"
+velocity = 0.3
+[analysis]
+model = "interactions"
+[goals]
+minimize = "vib"
+tolerance = 0.10
+NOISE
+"""
+
+NOISE = """
+# the noise factors (a comment the app keeps)
+[[noise]]
+path = "fluid.chi"
+low = 1e-6
+high = 1e-4
+scale = "log"
+[[noise]]
+path = "damper.friction_max"
+low = 20.0
+high = 60.0
+distribution = "uniform"
+[robust]
+array = "crossed"
+objective = "mean_sd"
+samples = 8
+seed_pairs = 3
+"""
+
+
+@pytest.fixture
+def app_env(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("DAMPERLAB_STUDIES", str(tmp_path / "studies"))
+    (tmp_path / "studies").mkdir()
+    return tmp_path
+
+
+def _open(at, name: str):
+    at.selectbox(key="study.open_choice").set_value(name).run()
+    at.button(key="study.open").click().run()
+    assert errors(at) == [], errors(at)
+    return at
+
+
+def _frame(at, column: str):
+    return next(d.value for d in at.dataframe if column in d.value.columns)
+
+
+def _comparable(study) -> dict:
+    """A study's content without its file name and text (what the engine parsed)."""
+    d = study.to_dict()
+    d.pop("source")
+    return {**d, "base": study.base_params.flat(), "baseline": study.baseline_params.flat()}
+
+
+def test_the_shipped_robust_study_shows_its_noise_and_saves_what_the_engine_reads(app_env):
+    shutil.copy(SHIPPED, app_env / "studies" / SHIPPED.name)
+    at = _open(new_app().run(), SHIPPED.name)
+    assert not any("unsaved" in c.value for c in at.caption)  # looking is no edit
+    noise = _frame(at, "sd (coded)")  # the noise factors as the engine reads them
+    assert list(noise["Parameter"]) == [
+        "fluid.chi", "damper.p_gas", "rig.k_topmount", "damper.friction_max"
+    ]  # fmt: skip
+    assert list(noise["Distribution"]) == ["normal", "normal", "normal", "uniform"]
+    assert list(noise["sd (coded)"]) == ["1.000", "1.000", "1.000", "0.5774"]
+    assert noise["Centre (0)"].iloc[0] == F.sig(1e-5)  # log scale: the geometric centre
+    counts = next(m.value for m in at.markdown if "noise-array runs" in m.value)
+    # face-centred CCD on the 2^(7-1) half fraction: 64 + 14 + 1; N = 30 x 3; 5 pairs x 2
+    assert "**79 noise-array runs**" in counts and "**90 Monte-Carlo runs**" in counts
+    assert "**10 seed-pair runs**" in counts
+    assert at.selectbox(key="w:study.rb_terms").value == "quadratic"
+    assert at.number_input(key="w:study.rb_samples").value == 30
+    # save unchanged, then with k = 3: the engine parses what it parsed before (but k)
+    assert at.text_input(key="study.save_as").value == SHIPPED.name  # not the last study's
+    at.button(key="study.save").click().run()
+    assert any(f"Saved {SHIPPED.name} in" in s.value for s in at.success)
+    saved = app_env / "studies" / SHIPPED.name
+    assert _comparable(load_study(saved)) == _comparable(load_study(SHIPPED))
+    at.number_input(key="w:study.rb_k").set_value(3.0).run()
+    assert at.session_state["study"]["robust"]["k"] == 3.0
+    at.button(key="study.save").click().run()
+    text = saved.read_text()
+    assert "# ---- noise factors (issue 16)" in text and "normal in log10(chi)" in text
+    new, old = load_study(saved), load_study(SHIPPED)
+    assert new.robust.k == 3.0 and old.robust.k == 2.0
+    assert _comparable(dataclasses.replace(new, robust=old.robust)) == _comparable(old)
+
+
+def _add_noise_row(at, row: dict) -> None:
+    key = f"editor.noise.{at.session_state['editor_version']}"
+    at.session_state[key] = {"edited_rows": {}, "added_rows": [row], "deleted_rows": []}
+    at.run()
+
+
+@pytest.mark.parametrize(
+    "row, fragment",
+    [
+        ({"path": "fluid.chi", "low": 1e-6, "high": 1e-4, "scale": "log", "sd": -1.0},
+         "noise[0].sd (row 1, fluid.chi): must be > 0"),
+        ({"path": "valves.piston_intake.Q1", "low": 0.5, "high": 1.5},
+         "is a control factor; it cannot also be noise"),
+        ({"path": "damper.p_gas", "low": 6.0, "high": 4.0}, "noise[0]"),
+    ],
+)  # fmt: skip
+def test_a_bad_noise_entry_typed_in_is_one_message_naming_the_field(app_env, row, fragment):
+    at = new_app().run()
+    assert any("No noise factors" in c.value for c in at.caption)
+    _add_noise_row(at, row)
+    assert not at.exception
+    msgs = errors(at)
+    noise_msgs = [m for m in msgs if "refuses this noise entry" in m]
+    assert len(noise_msgs) == 1 and fragment in noise_msgs[0], msgs
+    assert "Traceback" not in noise_msgs[0]
+    # the same refusal as the engine's on the file the app would write
+    from app.studyfile import to_toml
+    from engine.errors import StudyError
+
+    with pytest.raises(StudyError) as exc:
+        parse_study(to_toml(at.session_state["study"]), source="this study")
+    shown = noise_msgs[0].removeprefix("The study runner refuses this noise entry: ")
+    assert re.sub(r" \(row \d+[^)]*\)", "", shown) == str(exc.value)
+
+
+def test_a_noise_row_added_in_the_app_makes_the_study_robust(app_env):
+    at = new_app().run()
+    _add_noise_row(at, {"path": "fluid.chi", "low": 1e-6, "high": 1e-4, "scale": "log"})
+    assert errors(at) == []
+    assert at.session_state["study"]["noise"] == [
+        {"path": "fluid.chi", "low": 1e-6, "high": 1e-4, "scale": "log"}
+    ]
+    counts = next(m.value for m in at.markdown if "noise-array runs" in m.value)
+    # the paper's 3 factors + chi in the default combined face-centred CCD: 16 + 8 + 1
+    assert "**25 noise-array runs**" in counts and "**90 Monte-Carlo runs**" in counts
+    assert any("The study is valid" in s.value for s in at.success)
+
+
+@pytest.fixture(scope="module")
+def robust_run(tmp_path_factory):
+    """The app after the tiny robust study ran in it (Study -> Run -> Optimize)."""
+    folder = tmp_path_factory.mktemp("robust_app")
+    mp = pytest.MonkeyPatch()
+    mp.chdir(folder)
+    mp.setenv("DAMPERLAB_STUDIES", str(folder / "studies"))
+    (folder / "studies").mkdir()
+    (folder / "studies" / "robust_app.toml").write_text(TINY.replace("NOISE", NOISE))
+    at = _open(new_app().run(), "robust_app.toml")
+    at.switch_page("views/run.py").run()
+    before = {x.label: x.value for x in at.metric}
+    kinds = next(c.value for c in at.caption if c.value.startswith("By kind"))
+    at.button(key="run.start").click().run()
+    job = at.session_state["jobs"]["study"]
+    assert job.wait(300), "the robust study did not finish"
+    assert job.status == "done", job.error
+    at.run()
+    at.run()
+    assert errors(at) == []
+    yield at, folder, before, kinds
+    mp.undo()
+
+
+def test_the_run_page_counts_the_robust_runs_by_kind(robust_run):
+    at, _, before, kinds = robust_run
+    # baseline + 5 design + 5 x 4 crossed array + 2 x 3 seed pairs + 3 x 8 Monte Carlo
+    assert before["Planned runs"] == "56" and before["To simulate"] == "56"
+    assert "noise array 20 / 0 / 20" in kinds and "Monte Carlo 24 / 0 / 24" in kinds
+    assert "seed pair 6 / 0 / 6" in kinds
+    m = {x.label: x.value for x in at.metric}
+    assert (m["Planned runs"], m["Stored, still apply"], m["To simulate"]) == ("56", "56", "0")
+    table = at.dataframe[-1].value
+    counts = table["Kind"].value_counts().to_dict()
+    assert counts == {
+        "baseline": 1, "design": 5, "noise array": 20, "seed pair": 6, "Monte Carlo": 24,
+        "confirmation": 1,
+    }  # fmt: skip
+    assert set(table["Status"]) == {"ok"} and (table["Key"] != "").all()
+    mc = table[table["Kind"] == "Monte Carlo"]["Run"]
+    assert {r.rsplit(" ", 1)[0] for r in mc} == {"baseline", "nominal", "robust"}
+
+
+def test_the_optimize_page_shows_the_robust_optimum_beside_the_nominal_one(robust_run):
+    from engine.study.robust_analysis import analyse_robust
+    from engine.study.store import RunStore
+
+    at, folder, _, _ = robust_run
+    at.switch_page("views/optimize.py").run()
+    assert errors(at) == []
+    assert any("Robust optimum beside the nominal one" in s.value for s in at.subheader)
+    res = at.session_state["study_result"]
+    with RunStore(folder / "out" / "robust_app", readonly=True) as store:
+        engine = analyse_robust(res.study, store, nominal_settings=res.optimum.settings)
+    assert engine.to_dict() == res.robust.to_dict()  # the page's numbers are the engine's
+    nom, rob = engine.nominal, engine.robust
+    assert nom.settings != rob.settings  # low Q1 nominally, high Q1 across the noise
+    assert nom.settings["Q1"] < rob.settings["Q1"]
+    assert rob.predicted.level_sd_db < nom.predicted.level_sd_db
+    gains = [d.value for d in at.dataframe if "Gain over the baseline" in d.value.columns]
+    assert len(gains) == 2
+    for p, g in zip((nom, rob), gains, strict=True):
+        row = dict(zip(g["Gain over the baseline"], g["Monte Carlo"], strict=True))
+        assert row["Gain mean [dB] (± its SE)"].startswith(F.sig(p.mc.mean_db, 3))
+        assert row["P(gain > 1.5 dB)"].endswith(f"(n = {p.mc.n_ok})") and p.mc.n_ok == 8
+        pred = dict(zip(g["Gain over the baseline"], g["Predicted"], strict=True))
+        assert pred["Gain sd [dB]"] == F.sig(p.predicted.sd_db, 3)
+    forces = [d.value for d in at.dataframe if "Predicted P(within)" in d.value.columns]
+    assert list(forces[0]["Response"]) == ["Fc_0.3", "every held force"]
+    titles = [c.proto.spec for c in charts(at)]
+    assert any("Gain over the baseline under the noise" in t for t in titles)
+    assert any("Predicted gain over the noise" in t for t in titles)
+
+
+def test_a_study_without_noise_shows_nothing_robust(app_env):
+    (app_env / "studies" / "plain.toml").write_text(TINY.replace("NOISE", ""))
+    at = _open(new_app().run(), "plain.toml")
+    assert any("No noise factors" in c.value for c in at.caption)
+    assert not any("noise-array runs" in m.value for m in at.markdown)
+    at.switch_page("views/run.py").run()
+    assert not any(c.value.startswith("By kind") and "noise" in c.value for c in at.caption)
+    at.button(key="run.start").click().run()
+    job = at.session_state["jobs"]["study"]
+    assert job.wait(120) and job.status == "done", job.error
+    at.run()
+    at.run()
+    at.switch_page("views/optimize.py").run()
+    assert errors(at) == []
+    assert any("The study's constrained optimum" in m.value for m in at.markdown)
+    assert not any("Robust optimum" in s.value for s in at.subheader)
+    assert at.session_state["study_result"].robust is None
+    assert not any("noise" in str(t).lower() for t in (c.proto.spec for c in charts(at)))
