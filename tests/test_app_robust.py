@@ -4,7 +4,7 @@ entry typed in), the robust runs counted by kind on the Run page, and the robust
 beside the nominal one on the Optimize page; a study without noise shows nothing robust.
 
 The run uses a known function of control and noise factors instead of the simulation
-(``simulation.evaluator = "_robust_surface:evaluate"``), so the whole robust study (57
+(``simulation.evaluator = "_robust_surface:evaluate"``), so the whole robust study (77
 runs) takes seconds.
 """
 
@@ -35,7 +35,8 @@ name = "P2"
 low = 1.5
 high = 3.5
 [design]
-type = "factorial"
+type = "ccd"
+alpha = "face"
 center = 1
 [simulation]
 duration = 1.0
@@ -49,8 +50,6 @@ metric = "vibration_db"
 name = "Fc_0.3"
 kind = "force"
 velocity = 0.3
-[analysis]
-model = "interactions"
 [goals]
 minimize = "vib"
 tolerance = 0.10
@@ -210,16 +209,16 @@ def robust_run(tmp_path_factory):
 
 def test_the_run_page_counts_the_robust_runs_by_kind(robust_run):
     at, _, before, kinds = robust_run
-    # baseline + 5 design + 5 x 4 crossed array + 2 x 3 seed pairs + 3 x 8 Monte Carlo
-    assert before["Planned runs"] == "56" and before["To simulate"] == "56"
-    assert "noise array 20 / 0 / 20" in kinds and "Monte Carlo 24 / 0 / 24" in kinds
+    # baseline + 9 design + 9 x 4 crossed array + 2 x 3 seed pairs + 3 x 8 Monte Carlo
+    assert before["Planned runs"] == "76" and before["To simulate"] == "76"
+    assert "noise array 36 / 0 / 36" in kinds and "Monte Carlo 24 / 0 / 24" in kinds
     assert "seed pair 6 / 0 / 6" in kinds
     m = {x.label: x.value for x in at.metric}
-    assert (m["Planned runs"], m["Stored, still apply"], m["To simulate"]) == ("56", "56", "0")
+    assert (m["Planned runs"], m["Stored, still apply"], m["To simulate"]) == ("76", "76", "0")
     table = at.dataframe[-1].value
     counts = table["Kind"].value_counts().to_dict()
     assert counts == {
-        "baseline": 1, "design": 5, "noise array": 20, "seed pair": 6, "Monte Carlo": 24,
+        "baseline": 1, "design": 9, "noise array": 36, "seed pair": 6, "Monte Carlo": 24,
         "confirmation": 1,
     }  # fmt: skip
     assert set(table["Status"]) == {"ok"} and (table["Key"] != "").all()

@@ -598,7 +598,15 @@ st.caption(
 )
 noise_old = list(study.get("noise") or [])
 noise_shown = pd.DataFrame(drafts.noise_rows(study), columns=list(drafts.NOISE_COLUMNS)).astype(
-    {"low": float, "high": float, "sd": float}
+    {
+        "low": float,
+        "high": float,
+        "sd": float,
+        "path": object,
+        "scale": object,
+        "distribution": object,
+        "from": object,
+    }  # fmt: skip
 )
 noise_shown["name"] = pd.Series(
     [
