@@ -606,7 +606,7 @@ noise_shown = pd.DataFrame(drafts.noise_rows(study), columns=list(drafts.NOISE_C
         "scale": object,
         "distribution": object,
         "from": object,
-    }  # fmt: skip
+    }
 )
 noise_shown["name"] = pd.Series(
     [
