@@ -275,3 +275,41 @@ def test_a_study_without_noise_shows_nothing_robust(app_env):
     assert not any("Robust optimum" in s.value for s in at.subheader)
     assert at.session_state["study_result"].robust is None
     assert not any("noise" in str(t).lower() for t in (c.proto.spec for c in charts(at)))
+
+
+def test_noise_rows_give_back_the_entries_and_blank_cells_their_defaults():
+    import tomllib
+
+    from app import draft as drafts
+
+    shipped = tomllib.loads(SHIPPED.read_text())
+    rows = drafts.noise_rows(shipped)
+    assert [r["scale"] for r in rows] == ["log", None, "log", None]  # None: not in the file
+    assert drafts.noise_from_rows(rows, shipped["noise"]) == shipped["noise"]
+    # the editor shows default names; they stay out of the file as before
+    named = [{**r, "name": drafts.short_name(r["path"])} for r in rows]
+    assert drafts.noise_from_rows(named, shipped["noise"]) == shipped["noise"]
+    # a blank cell drops its key, an empty row is dropped, a typed name is kept
+    old = [{"path": "damper.p_gas", "low": 4.0, "high": 6.0, "sd": 0.5, "unit": "bar"}]
+    edited = [
+        {"path": "damper.p_gas", "low": 4.0, "high": 6.0, "sd": float("nan"), "name": "pg"},
+        dict.fromkeys(drafts.NOISE_COLUMNS),
+    ]
+    assert drafts.noise_from_rows(edited, old) == [
+        {"path": "damper.p_gas", "low": 4.0, "high": 6.0, "unit": "bar", "name": "pg"}
+    ]
+    # a row keeps the other keys of the entry it was shown from, not of its position
+    two = [{"path": "fluid.chi", "low": 1e-6, "high": 1e-4}, *old]
+    kept = drafts.noise_from_rows([drafts.noise_rows({"noise": two})[1]], two, index=[1])
+    assert kept == old
+
+
+def test_a_refusal_names_the_editor_row_of_the_noise_entry():
+    from app import draft as drafts
+
+    d = {"noise": [{"path": "fluid.chi"}, {"path": "damper.p_gas"}]}
+    msg = "s.toml: noise[1].sd: must be > 0, got -1"
+    assert drafts.noise_field_rows(msg, d) == (
+        "s.toml: noise[1].sd (row 2, damper.p_gas): must be > 0, got -1"
+    )
+    assert drafts.is_robust_refusal(msg) and not drafts.is_robust_refusal("s.toml: design.x")
