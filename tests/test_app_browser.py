@@ -3,15 +3,18 @@
 Sets a factor range in the factors table, runs a short study, sees the Pareto chart and
 the optimum, downloads the HTML report and checks its bytes; a replicated study (2
 replicates, seeds "replicates") shows Lack-of-Fit and Pure Error on Analyze and in its
-report. Every request the pages make is recorded: any host but the app's own server
-fails the test (the app works offline). The server binds to
-127.0.0.1 on a free port and is always killed. Skipped (with the reason) only when
-/usr/bin/chromium or Playwright's Python package is missing.
+report; a small robust study (a known function of control and noise factors instead of
+the simulation) shows its robust optimum beside the nominal one on Optimize. Every
+request the pages make is recorded: any host but the app's own server fails the test
+(the app works offline). The server binds to 127.0.0.1 on a free port and is always
+killed. Skipped (with the reason) only when /usr/bin/chromium or Playwright's Python
+package is missing.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -42,10 +45,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(workdir: Path, port: int) -> subprocess.Popen:
-    """``streamlit run app/main.py`` headless on 127.0.0.1:port, cwd ``workdir``."""
+def start_server(workdir: Path, port: int, path: tuple[Path, ...] = ()) -> subprocess.Popen:
+    """``streamlit run app/main.py`` headless on 127.0.0.1:port, cwd ``workdir``;
+    ``path``: folders put before the import path (e.g. a test evaluator's)."""
     env = dict(os.environ)
     env["DAMPERLAB_STUDIES"] = str(workdir / "studies")
+    if path:
+        env["PYTHONPATH"] = os.pathsep.join(
+            [*map(str, path), *filter(None, [env.get("PYTHONPATH")])]
+        )
     cmd = [
         sys.executable, "-m", "streamlit", "run", str(ROOT / "app" / "main.py"),
         "--server.headless", "true", "--server.port", str(port),
@@ -275,6 +283,47 @@ def test_a_replicated_study_shows_lack_of_fit_and_pure_error(browser, tmp_path):
             button.click()
         data = Path(info.value.path()).read_bytes()
         assert data.count(b"Lack-of-Fit") >= 6 and data.count(b"Pure Error") >= 6
+        assert page.locator("[data-testid='stException']").count() == 0
+        assert foreign(urls, port) == []
+    finally:
+        stop_server(proc)
+
+
+def test_a_robust_study_shows_the_robust_optimum_beside_the_nominal_one(browser, tmp_path):
+    from test_app_robust import NOISE, TINY
+
+    (tmp_path / "studies").mkdir()
+    (tmp_path / "studies" / "robust_app.toml").write_text(TINY.replace("NOISE", NOISE))
+    port = _free_port()
+    proc = start_server(tmp_path, port, path=(ROOT / "tests",))  # _robust_surface
+    try:
+        wait_healthy(port, proc)
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.set_default_timeout(60_000)
+        urls = record_requests(page)
+        page.goto(f"http://127.0.0.1:{port}/")
+        settle(page)
+        choose(page, "Open a study from the studies folder", "robust_app.toml")
+        buttons = page.locator("[data-testid^='stBaseButton']")
+        buttons.filter(has_text=re.compile(r"^Open$")).first.click()
+        settle(page)
+        page.get_by_text("36 noise-array runs").first.wait_for()
+
+        goto_page(page, "Run")
+        page.get_by_text("noise array 36 / 0 / 36").first.wait_for()
+        page.get_by_role("button", name="Run the study").click()
+        page.get_by_text("The study finished").first.wait_for(timeout=240_000)
+        settle(page)
+
+        goto_page(page, "Optimize")
+        page.get_by_text("Robust optimum beside the nominal one").first.wait_for()
+        for text in ("Nominal optimum", "Robust optimum", "over 8 noise samples (Monte Carlo)",
+                     "(propagation of error)", "Feasible by the prediction"):  # fmt: skip
+            assert page.get_by_text(text).first.is_visible(), text
+        assert page.get_by_text("P(gain > 1.5 dB) =").count() == 2  # both optima
+        plots = page.locator(".js-plotly-plot")
+        plots.filter(has_text="Gain over the baseline under the noise").first.wait_for()
+        plots.filter(has_text="Predicted gain over the noise").first.wait_for()
         assert page.locator("[data-testid='stException']").count() == 0
         assert foreign(urls, port) == []
     finally:

@@ -242,6 +242,14 @@ def test_the_optimize_page_shows_the_robust_optimum_beside_the_nominal_one(robus
     assert nom.settings != rob.settings  # low Q1 nominally, high Q1 across the noise
     assert nom.settings["Q1"] < rob.settings["Q1"]
     assert rob.predicted.level_sd_db < nom.predicted.level_sd_db
+    lines = [m.value for m in at.markdown if m.value.startswith("Gain over the baseline")]
+    assert lines == [
+        f"Gain over the baseline: **{F.sig(p.mc.mean_db, 3)} ± {F.sig(p.mc.sd_db, 3)} dB**, "
+        f"P(gain > 1.5 dB) = **{F.fixed(p.mc.p_above, 3)}** over 8 noise samples (Monte "
+        f"Carlo); predicted {F.sig(p.predicted.mean_db, 3)} ± {F.sig(p.predicted.sd_db, 3)} "
+        f"dB, P = {F.fixed(p.predicted.p_above, 3)} (propagation of error)."
+        for p in (nom, rob)
+    ]
     gains = [d.value for d in at.dataframe if "Gain over the baseline" in d.value.columns]
     assert len(gains) == 2
     for p, g in zip((nom, rob), gains, strict=True):

@@ -92,6 +92,18 @@ def _point(p: Any, units: dict[str, str], force_probability: float) -> None:
         left=("Factor", "Unit"),
         key=f"{PAGE}.robust.{p.which}.settings",
     )
+    pr, mc, thr = p.predicted, p.mc, p.threshold_db
+    st.markdown(
+        (
+            f"Gain over the baseline: **{F.sig(mc.mean_db, 3)} ± {F.sig(mc.sd_db, 3)} dB**, "
+            f"P(gain > {thr:g} dB) = **{F.fixed(mc.p_above, 3)}** over {mc.n_ok} noise "
+            "samples (Monte Carlo); "
+            if mc is not None
+            else ""
+        )
+        + f"predicted {F.sig(pr.mean_db, 3)} ± {F.sig(pr.sd_db, 3)} dB, P = "
+        f"{F.fixed(pr.p_above, 3)} (propagation of error)."
+    )
     tables.show(
         _gain_table(p), left=("Gain over the baseline",), key=f"{PAGE}.robust.{p.which}.gain"
     )
