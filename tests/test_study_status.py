@@ -152,6 +152,10 @@ def test_robust_runs_are_counted_by_kind_and_recognised_in_the_store(tmp_path: P
     )
     assert set(table["Kind"]) <= set(KINDS.values())
     assert len(s.table()) == s.planned
+    # another version of the study is planned afresh (the plans are cached by content)
+    more = parse_study(ROBUST.replace("samples = 4", "samples = 6"), source="robust.toml")
+    assert study_status(more, None).kind_counts()["Monte Carlo"]["planned"] == 18
+    assert study_status(study, None).kind_counts()["Monte Carlo"]["planned"] == 12
 
 
 def test_a_study_without_noise_plans_no_robust_run():

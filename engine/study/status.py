@@ -182,17 +182,29 @@ def study_status(study, store: RunStore | None) -> StudyStatus:
 
 
 # ----------------------------------------------------------------------------- robust
-#: the last few robust plans (the Run page polls one Study object every second):
-#: ``id(study) -> (study, array and baseline plans, noise samples)``
-_ROBUST_CACHE: dict[int, tuple[Any, list[PlannedRun], Any]] = {}
+#: the last few studies' fixed robust plans (the Run page polls the status every second,
+#: the Study page asks it on every rerun): ``content key -> (plans, noise samples)``
+_ROBUST_CACHE: dict[tuple, tuple[list[PlannedRun], Any]] = {}
+
+
+def _content_key(study) -> tuple:
+    """What the fixed robust plans depend on: the study's text, its parameter sets and
+    noise distribution (a parameter or calibration file read when it was parsed)."""
+    import hashlib
+    import json
+
+    sets = json.dumps([study.base_params.flat(), study.baseline_params.flat()], default=str)
+    return (study.text, study.source, hashlib.sha256(sets.encode()).hexdigest(),
+            repr(study.robust))  # fmt: skip
 
 
 def _fixed_robust_plans(study) -> tuple[list[PlannedRun], Any]:
     """The robust runs the study alone decides: the noise array, the baseline under each
     noise sample, the baseline's seed pairs; and the noise samples (coded)."""
-    hit = _ROBUST_CACHE.get(id(study))
-    if hit is not None and hit[0] is study:
-        return hit[1], hit[2]
+    key = _content_key(study)
+    hit = _ROBUST_CACHE.get(key)
+    if hit is not None:
+        return hit
     from engine.study.robust_planning import (
         monte_carlo_runs,
         noise_samples,
@@ -209,7 +221,7 @@ def _fixed_robust_plans(study) -> tuple[list[PlannedRun], Any]:
         plans += monte_carlo_runs(study, "baseline", None, z)
     if len(_ROBUST_CACHE) >= 4:
         _ROBUST_CACHE.pop(next(iter(_ROBUST_CACHE)))
-    _ROBUST_CACHE[id(study)] = (study, plans, z)
+    _ROBUST_CACHE[key] = (plans, z)
     return plans, z
 
 
