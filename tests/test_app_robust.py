@@ -14,6 +14,7 @@ import dataclasses
 import re
 import shutil
 
+import pandas as pd
 import pytest
 from test_app_support import ROOT, charts, errors, new_app
 
@@ -321,3 +322,31 @@ def test_a_refusal_names_the_editor_row_of_the_noise_entry():
         "s.toml: noise[1].sd (row 2, damper.p_gas): must be > 0, got -1"
     )
     assert drafts.is_robust_refusal(msg) and not drafts.is_robust_refusal("s.toml: design.x")
+
+
+def test_a_calibration_noise_factor_is_shown_read_only_and_kept_on_save(app_env):
+    import json
+    import math
+
+    cal = {
+        "estimates": {"fluid.chi": {"value": 2e-5}},
+        "covariance": {"parameters": ["fluid.chi"], "matrix_scaled": [[0.04]],
+                       "scale": {"fluid.chi": "log"}},
+    }  # fmt: skip
+    (app_env / "studies" / "cal.json").write_text(json.dumps(cal))
+    noise = '[[noise]]\npath = "fluid.chi"\nlow = 1e-6\nhigh = 1e-4\nscale = "log"\n'
+    noise += 'from = "cal.json"\n[[noise]]\npath = "damper.friction_max"\nlow = 20.0\n'
+    noise += 'high = 60.0\ndistribution = "uniform"\n[robust]\narray = "crossed"\nsamples = 4\n'
+    (app_env / "studies" / "cal.toml").write_text(TINY.replace("NOISE", noise))
+    at = _open(new_app().run(), "cal.toml")
+    assert at.session_state["study"]["noise"][0]["from"] == "cal.json"
+    shown = _frame(at, "sd (coded)")
+    h = math.log(100) / 2  # the calibration's sd 0.2 on ln(chi), coded by ln(high/centre)
+    assert list(shown["sd (coded)"]) == [F.sig(0.2 / h), F.sig(1 / math.sqrt(3))]
+    assert shown["From"].iloc[0].endswith("cal.json")
+    # the editor's from column cannot be typed into, and a save keeps it
+    editor = next(d for d in at.dataframe if "distribution" in d.value.columns)
+    assert editor.value["from"].iloc[0] == "cal.json" and pd.isna(editor.value["sd"].iloc[0])
+    assert json.loads(editor.proto.columns)["from"]["disabled"] is True
+    at.button(key="study.save").click().run()
+    assert 'from = "cal.json"' in (app_env / "studies" / "cal.toml").read_text()
