@@ -201,15 +201,19 @@ def robust_run(tmp_path_factory):
     job = at.session_state["jobs"]["study"]
     assert job.wait(300), "the robust study did not finish"
     assert job.status == "done", job.error
-    at.run()
-    at.run()
+    finished = []
+    for _ in range(2):  # the job's end is loaded, then its message flashed once
+        at.run()
+        finished += [s.value for s in at.success if s.value.startswith("The study finished")]
     assert errors(at) == []
-    yield at, folder, before, kinds
+    yield at, folder, before, kinds, finished
     mp.undo()
 
 
 def test_the_run_page_counts_the_robust_runs_by_kind(robust_run):
-    at, _, before, kinds = robust_run
+    at, _, before, kinds, finished = robust_run
+    # the robust runs are planned runs, not "confirmation runs" of the finished message
+    assert len(finished) == 1 and "76 planned run(s) and 1 confirmation run(s)" in finished[0]
     # baseline + 9 design + 9 x 4 crossed array + 2 x 3 seed pairs + 3 x 8 Monte Carlo
     assert before["Planned runs"] == "76" and before["To simulate"] == "76"
     assert "noise array 36 / 0 / 36" in kinds and "Monte Carlo 24 / 0 / 24" in kinds
@@ -231,7 +235,7 @@ def test_the_optimize_page_shows_the_robust_optimum_beside_the_nominal_one(robus
     from engine.study.robust_analysis import analyse_robust
     from engine.study.store import RunStore
 
-    at, folder, _, _ = robust_run
+    at, folder, *_ = robust_run
     at.switch_page("views/optimize.py").run()
     assert errors(at) == []
     assert any("Robust optimum beside the nominal one" in s.value for s in at.subheader)
