@@ -118,6 +118,9 @@ def test_the_shipped_robust_study_shows_its_noise_and_saves_what_the_engine_read
     # face-centred CCD on the 2^(7-1) half fraction: 64 + 14 + 1; N = 30 x 3; 5 pairs x 2
     assert "**79 noise-array runs**" in counts and "**90 Monte-Carlo runs**" in counts
     assert "**10 seed-pair runs**" in counts
+    array = _frame(at, "friction_max")  # the noise array's table: control then noise
+    assert len(array) == 79 and {"Q1", "Q2", "P2", "chi", "p_gas"} <= set(array.columns)
+    assert sorted(set(array["p_gas"].round(6))) == [4.0, 5.0, 6.0]  # face-centred: 3 levels
     assert at.selectbox(key="w:study.rb_terms").value == "quadratic"
     assert at.number_input(key="w:study.rb_samples").value == 30
     # save unchanged, then with k = 3: the engine parses what it parsed before (but k)
@@ -354,3 +357,32 @@ def test_a_calibration_noise_factor_is_shown_read_only_and_kept_on_save(app_env)
     assert json.loads(editor.proto.columns)["from"]["disabled"] is True
     at.button(key="study.save").click().run()
     assert 'from = "cal.json"' in (app_env / "studies" / "cal.toml").read_text()
+
+
+def test_noise_rows_round_trip_any_entries():
+    from hypothesis import given
+    from hypothesis import strategies as hs
+
+    from app import draft as drafts
+
+    text = hs.text("abcdefgh._", min_size=1, max_size=12).filter(lambda t: t.strip() == t)
+    num = hs.floats(-1e6, 1e6, allow_nan=False)
+    entry = hs.fixed_dictionaries(
+        {"path": text},
+        optional={
+            "name": text, "low": num, "high": num, "sd": num,
+            "scale": hs.sampled_from(drafts.SCALES),
+            "distribution": hs.sampled_from(drafts.NOISE_DISTRIBUTIONS),
+            "from": text, "unit": text,
+        },
+    )  # fmt: skip
+
+    @given(hs.lists(entry, max_size=5))
+    def check(entries):
+        rows = drafts.noise_rows({"noise": entries})
+        assert drafts.noise_from_rows(rows, entries) == entries
+        # with the editor's default names filled in, the file still has none
+        shown = [{**r, "name": r["name"] or drafts.short_name(r["path"])} for r in rows]
+        assert drafts.noise_from_rows(shown, entries) == entries
+
+    check()

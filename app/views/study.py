@@ -900,6 +900,10 @@ if study.get("noise") or study.get("robust"):
             left=("Name", "Parameter", "Scale", "Distribution", "From"),
             key="study.noise_engine",
         )
+        with st.expander("Noise-array table (control and noise factors, natural units)"):
+            from engine.study.spec import robust_design
+
+            st.dataframe(robust_design(checked).table, hide_index=True, width="stretch", height=260)
 else:
     st.caption("No noise factors: a nominal study (add a row above to make it robust).")
 
