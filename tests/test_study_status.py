@@ -161,3 +161,24 @@ def test_robust_runs_are_counted_by_kind_and_recognised_in_the_store(tmp_path: P
 def test_a_study_without_noise_plans_no_robust_run():
     s = study_status(parse_study(STUDY, source="status.toml"), None)
     assert set(s.kind_counts()) == {"baseline", "design", "scatter seed"}
+
+
+def test_a_robust_optimum_at_the_nominal_setting_shares_its_monte_carlo(tmp_path: Path):
+    from engine.study.robust_planning import monte_carlo_runs, noise_samples, seed_pair_runs
+
+    study = parse_study(ROBUST, source="robust.toml")
+    z = noise_samples(study)
+    nominal = {"Q2": 10.0, "P2": 1.0}  # a corner: the robust optimum may be the same
+    with RunStore(tmp_path) as st:
+        for p in [*seed_pair_runs(study, nominal), *monte_carlo_runs(study, "n", nominal, z)]:
+            _put(st, p)
+        s = study_status(study, st)
+        mc = s.kind_counts()["Monte Carlo"]
+        assert (mc["planned"], mc["stored"]) == (12, 8)  # the baseline's 4 still to run
+        labels = [r.plan.label for r in s.runs if r.plan.role == "montecarlo"]
+        assert labels[-4:] == [f"robust (= nominal) {i}" for i in range(1, 5)]
+        # with part of the nominal's Monte Carlo stored, the robust one is still to choose
+        st.drop([monte_carlo_runs(study, "n", nominal, z)[0].key])
+        s = study_status(study, st)
+    later = [r for r in s.runs if r.plan.role == "montecarlo" and not r.plan.key]
+    assert [r.plan.label for r in later] == [f"robust {i}" for i in range(1, 5)]

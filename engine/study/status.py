@@ -252,6 +252,7 @@ def _robust_plans(study, store: RunStore | None, others: frozenset[str]) -> list
                 except (KeyError, TypeError, ValueError):
                     continue
                 groups.setdefault(at, set()).add(key)
+    groups_keys = set().union(*groups.values()) if groups else set()
     # the nominal optimum: the setting with seed pairs (without seed pairs, the Monte
     # Carlo alone cannot tell the two optima apart: both are called "optimum")
     slots: dict[str, tuple[list[PlannedRun], list[PlannedRun]]] = {}
@@ -268,6 +269,12 @@ def _robust_plans(study, store: RunStore | None, others: frozenset[str]) -> list
             slots["robust"] = ([], _relabel(mc, "robust" if n_pairs else "optimum"))
         elif not n_pairs and "nominal" not in slots and got & {p.key for p in mc}:
             slots["nominal"] = ([], _relabel(mc, "optimum"))
+    nom = slots.get("nominal")
+    if "robust" not in slots and nom and nom[1] and all(p.key in groups_keys for p in nom[1]):
+        # every Monte-Carlo run of the nominal optimum stored and none elsewhere: the
+        # robust optimum is the same setting (its runs are these); while a job still works
+        # on them this counts them early, which the next run of the study corrects
+        slots["robust"] = ([], _relabel(nom[1], "robust (= nominal)"))
     pairs_seeds = [seed0 + i for i in range(1, n_pairs + 1)]
     nominal = slots.get("nominal") or (
         _later("pair", "nominal seed", pairs_seeds),
