@@ -1,0 +1,349 @@
+"""The Study page's noise factors (a robust study, docs/robust.md): the ``[[noise]]``
+rows, the ``[robust]`` settings and the engine's verdict on them.
+
+Layout only: the rows are turned into the study file's tables by :mod:`app.draft`
+(blank cells leave their keys out), and every check, count and coding is the engine's
+(``parse_study`` through :func:`app.draft.engine_study`, ``study_status``,
+``robust_design``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import pandas as pd
+import streamlit as st
+
+from app import draft as drafts
+from app import state, tables
+from engine import formats as F
+
+
+def section(
+    study: dict[str, Any],
+    specs: pd.DataFrame,
+    seed: Callable[[str, Any], str],
+    put: Callable[[dict, str, Any, Any], None],
+) -> None:
+    """The noise-factor rows and, with noise factors, the ``[robust]`` settings (edits
+    the draft ``study`` in place; ``seed`` and ``put`` are the Study page's widget-key
+    and keep-defaults-out helpers)."""
+    st.subheader("Noise factors (robust design)")
+    st.caption(
+        "What the engineer does not control (docs/robust.md): low and high are coded −1 and +1 "
+        "(on log10 for scale = log), sd in coded units (blank: 1, the ends one sd from the "
+        "centre; a uniform factor spans its range). A calibration file (from) gives the spread "
+        "itself. With noise factors the study also runs its noise array and a paired Monte "
+        "Carlo, and finds the robust optimum beside the nominal one."
+    )
+    noise_old = list(study.get("noise") or [])
+    noise_shown = pd.DataFrame(drafts.noise_rows(study), columns=list(drafts.NOISE_COLUMNS)).astype(
+        {
+            "low": float,
+            "high": float,
+            "sd": float,
+            "path": object,
+            "scale": object,
+            "distribution": object,
+            "from": object,
+        }
+    )
+    noise_shown["name"] = pd.Series(
+        [
+            n if isinstance(n, str) and n else drafts.short_name(str(p or ""))
+            for n, p in zip(noise_shown["name"], noise_shown["path"], strict=True)
+        ],
+        index=noise_shown.index,
+        dtype=object,
+    )
+    nedit = st.data_editor(
+        noise_shown,
+        key=state.editor_key("noise"),
+        num_rows="dynamic",
+        hide_index=True,
+        width="stretch",
+        column_config={
+            "path": st.column_config.SelectboxColumn(
+                "Parameter (model tree)", options=list(specs["path"]), width="large"
+            ),
+            "name": st.column_config.TextColumn("Name", help="default: the last part of the path"),
+            "low": st.column_config.NumberColumn("Low (−1)", format="%.4g"),
+            "high": st.column_config.NumberColumn("High (+1)", format="%.4g"),
+            "scale": st.column_config.SelectboxColumn(
+                "Scale", options=list(drafts.SCALES), help="blank: linear (log for lognormal)"
+            ),
+            "distribution": st.column_config.SelectboxColumn(
+                "Distribution", options=list(drafts.NOISE_DISTRIBUTIONS), help="blank: normal"
+            ),
+            "sd": st.column_config.NumberColumn(
+                "sd (coded)", format="%.4g", help="blank: 1 (normal); none for uniform or from"
+            ),
+            "from": st.column_config.TextColumn(
+                "From (calibration)", disabled=True, help="damperlab calibrate --json's file"
+            ),
+        },
+    )
+    noise_new = drafts.noise_from_rows(
+        nedit.to_dict("records"),
+        noise_old,
+        [i if i in noise_shown.index else None for i in nedit.index],
+    )
+    if noise_new != noise_old:
+        if noise_new:
+            study["noise"] = noise_new
+        else:  # the last noise factor removed: no robust study any more
+            study.pop("noise", None)
+            study.pop("robust", None)
+        state.bump_editors()
+        st.rerun()
+    if study.get("noise"):
+        rb = study.setdefault("robust", {})
+        c = st.columns(5)
+        put(
+            rb,
+            "array",
+            c[0].selectbox(
+                "Array",
+                list(drafts.ARRAYS),
+                key=seed("rb_array", rb.get("array", "combined")),
+                help="combined: one design over control and noise factors; crossed: the design "
+                "above at every run of a two-level noise factorial",
+            ),
+            "combined",
+        )
+        put(
+            rb,
+            "objective",
+            c[1].selectbox(
+                "Robust optimum",
+                list(drafts.ROBUST_OBJECTIVES),
+                format_func={
+                    "probability": "max P(gain > threshold)",
+                    "mean_sd": "min mean + k sd",
+                }.get,
+                key=seed("rb_objective", rb.get("objective", "probability")),
+            ),
+            "probability",
+        )
+        put(
+            rb,
+            "threshold",
+            float(
+                c[2].number_input(
+                    "Threshold [dB]",
+                    step=0.1,
+                    key=seed("rb_threshold", float(rb.get("threshold", 1.5))),
+                    help="the gain to exceed (default 1.5 dB: the paper's measurement uncertainty)",
+                )
+            ),
+            1.5,
+        )
+        put(
+            rb,
+            "k",
+            float(
+                c[3].number_input(
+                    "k (mean + k sd)", step=0.5, key=seed("rb_k", float(rb.get("k", 2.0)))
+                )
+            ),
+            2.0,
+        )
+        put(
+            rb,
+            "force_probability",
+            float(
+                c[4].number_input(
+                    "Force limits hold with P ≥",
+                    step=0.01,
+                    format="%.3f",
+                    key=seed("rb_fp", float(rb.get("force_probability", 0.9))),
+                    help="each held force within its tolerance of the baseline's force under the "
+                    "same noise, with this probability",
+                )
+            ),
+            0.9,
+        )
+        c = st.columns(5)
+        put(
+            rb,
+            "samples",
+            int(
+                c[0].number_input(
+                    "Monte Carlo N",
+                    step=5,
+                    key=seed("rb_samples", int(rb.get("samples", 30))),
+                    help="noise samples, each run at the baseline, the nominal and the robust "
+                    "optimum (paired seeds); 0: no Monte Carlo",
+                )
+            ),
+            30,
+        )
+        put(
+            rb,
+            "sample_seed",
+            int(
+                c[1].number_input(
+                    "Sample seed", step=1, key=seed("rb_sseed", int(rb.get("sample_seed", 1)))
+                )
+            ),
+            1,
+        )
+        put(
+            rb,
+            "seed_pairs",
+            int(
+                c[2].number_input(
+                    "Seed pairs",
+                    step=1,
+                    key=seed("rb_pairs", int(rb.get("seed_pairs", 5))),
+                    help="the baseline and the nominal optimum at this many more seeds (noise at "
+                    "its mean): the seed-to-seed scatter of a paired gain",
+                )
+            ),
+            5,
+        )
+        put(
+            rb,
+            "noise_terms",
+            c[3].selectbox(
+                "Noise terms of the model",
+                list(drafts.NOISE_TERMS),
+                key=seed("rb_terms", rb.get("noise_terms", "linear")),
+                help="linear: noise main effects and control x noise; interactions: + noise x "
+                "noise; quadratic: + noise squares (a combined ccd or bbd)",
+            ),
+            "linear",
+        )
+        if rb.get("array", "combined") == "crossed":
+            rb.pop("design", None)
+            fractions = ["full", "half", "quarter", "eighth", "sixteenth"]
+            cur = rb.get("noise_fraction", "full")
+            put(
+                rb,
+                "noise_fraction",
+                c[4].selectbox(
+                    "Noise factorial",
+                    fractions,
+                    key=seed("rb_nfrac", cur if cur in fractions else "full"),
+                ),
+                "full",
+            )
+        else:
+            rb.pop("noise_fraction", None)
+            rd = rb.setdefault("design", {})
+            rtypes = ["ccd", "bbd", "factorial"]
+            cur = rd.get("type", "ccd")
+            rd["type"] = c[4].selectbox(
+                "Combined design",
+                rtypes,
+                format_func=drafts.DESIGN_LABELS.get,
+                key=seed("rb_dtype", cur if cur in rtypes else "ccd"),
+            )
+            cc = st.columns(5)
+            if rd["type"] == "ccd":
+                alphas = ["face", "rotatable", "orthogonal"]
+                cur_a = rd.get("alpha", "face")
+                put(
+                    rd,
+                    "alpha",
+                    cc[0].selectbox(
+                        "Its alpha",
+                        alphas,
+                        key=seed("rb_alpha", cur_a if cur_a in alphas else "face"),
+                    ),
+                    "face",
+                )
+            else:
+                rd.pop("alpha", None)
+            if rd["type"] in ("ccd", "factorial"):
+                fractions = ["full", "half", "quarter", "eighth", "sixteenth"]
+                cur_f = rd.get("fraction", "full")
+                put(
+                    rd,
+                    "fraction",
+                    cc[1].selectbox(
+                        "Its cube fraction",
+                        fractions,
+                        key=seed("rb_frac", cur_f if cur_f in fractions else "full"),
+                    ),
+                    "full",
+                )
+            else:
+                rd.pop("fraction", None)
+            n_center = cc[2].number_input(
+                "Its centre points",
+                0,
+                50,
+                key=seed("rb_center", rd.get("center")),
+                help="blank: 1 for a central composite design, the design's default otherwise",
+            )
+            if n_center is None:
+                rd.pop("center", None)
+            else:
+                rd["center"] = int(n_center)
+            put(
+                rd,
+                "seed",
+                int(
+                    cc[3].number_input(
+                        "Its run-order seed",
+                        0,
+                        2**31 - 1,
+                        key=seed("rb_dseed", int(rd.get("seed", 1))),
+                    )
+                ),
+                1,
+            )
+
+
+def verdict(study: dict[str, Any], checked: Any, refusal: str) -> None:
+    """The engine's verdict on the noise part: its refusal naming the field and the row,
+    or the planned robust runs per kind, the noise as the engine reads it and the array."""
+    if study.get("noise") or study.get("robust"):
+        if refusal and drafts.is_robust_refusal(refusal):
+            shown = drafts.noise_field_rows(refusal, study)
+            st.error(f"The study runner refuses this noise entry: {shown}")
+        elif checked is not None and checked.robust is not None:
+            from engine.study.status import study_status
+
+            kinds = study_status(checked, None).kind_counts()
+            rbs = checked.robust
+            n_mc = kinds.get("Monte Carlo", {}).get("planned", 0)
+            n_pairs = kinds.get("seed pair", {}).get("planned", 0)
+            st.markdown(
+                f"**{kinds['noise array']['planned']} noise-array runs** ({rbs.array} array) + "
+                f"**{n_mc} Monte-Carlo runs** ({rbs.samples} noise samples × the baseline, the "
+                f"nominal and the robust optimum) + **{n_pairs} seed-pair runs**, beside the "
+                f"{kinds['design']['planned']} design runs."
+            )
+            st.caption("The noise factors as the engine reads them (sd coded):")
+            tables.show(
+                pd.DataFrame(
+                    [
+                        {
+                            "Name": n.name,
+                            "Parameter": n.path,
+                            "Low (−1)": F.sig(n.factor.low),
+                            "Centre (0)": F.sig(float(n.factor.uncode(0.0))),
+                            "High (+1)": F.sig(n.factor.high),
+                            "Scale": n.factor.scale,
+                            "Distribution": n.distribution,
+                            "sd (coded)": F.sig(n.sd),
+                            "From": n.source or "",
+                        }
+                        for n in checked.noise
+                    ],
+                    dtype=object,
+                ),
+                left=("Name", "Parameter", "Scale", "Distribution", "From"),
+                key="study.noise_engine",
+            )
+            with st.expander("Noise-array table (control and noise factors, natural units)"):
+                from engine.study.spec import robust_design
+
+                st.dataframe(
+                    robust_design(checked).table, hide_index=True, width="stretch", height=260
+                )
+    else:
+        st.caption("No noise factors: a nominal study (add a row above to make it robust).")
