@@ -106,7 +106,10 @@ def load_results(study: Any, out_dir: Path) -> Any:
             from engine.study.robust_analysis import analyse_robust
 
             nominal = result.optimum.settings if result.optimum is not None else None
-            result.robust = analyse_robust(study, store, nominal_settings=nominal)
+            try:
+                result.robust = analyse_robust(study, store, nominal_settings=nominal)
+            except DamperlabError as exc:  # the nominal results load all the same
+                state.flash("warning", f"The robust analysis of the stored runs: {exc}")
     table = result.fit_frame().copy()
     cube = study.coded_levels()
     meta = {
