@@ -319,7 +319,7 @@ def test_a_robust_study_shows_the_robust_optimum_beside_the_nominal_one(browser,
         page.get_by_text("Robust optimum beside the nominal one").first.wait_for()
         for text in ("Nominal optimum", "Robust optimum", "over 8 noise samples (Monte Carlo)",
                      "(propagation of error)", "Feasible by the prediction"):  # fmt: skip
-            assert page.get_by_text(text).first.is_visible(), text
+            page.get_by_text(text).first.wait_for()
         assert page.get_by_text("P(gain > 1.5 dB) =").count() == 2  # both optima
         plots = page.locator(".js-plotly-plot")
         plots.filter(has_text="Gain over the baseline under the noise").first.wait_for()
