@@ -75,7 +75,7 @@ def _force_table(p: Any) -> pd.DataFrame:
 def _point(p: Any, units: dict[str, str], force_probability: float) -> None:
     """One optimum's column: settings, gain predicted and measured, forces, agreement."""
     title = {"nominal": "Nominal optimum", "robust": "Robust optimum"}.get(p.which, p.which)
-    st.markdown(f"**{title}** ({p.source})")
+    st.markdown(f"**{title}**: {p.source}")
     tables.show(
         pd.DataFrame(
             [
