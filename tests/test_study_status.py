@@ -151,6 +151,10 @@ def test_robust_runs_are_counted_by_kind_and_recognised_in_the_store(tmp_path: P
         list(table["Kind"]).count("confirmation") == 1 and table["Kind"].iloc[-1] == "confirmation"
     )
     assert set(table["Kind"]) <= set(KINDS.values())
+    assert list(table.columns) == [
+        "Kind", "Role", "Run", "Q2", "P2", "chi", "friction_max", "Seed", "Status", "Message",
+        "Key",
+    ]  # fmt: skip
     assert len(s.table()) == s.planned
     # another version of the study is planned afresh (the plans are cached by content)
     more = parse_study(ROBUST.replace("samples = 4", "samples = 6"), source="robust.toml")

@@ -130,7 +130,9 @@ class StudyStatus:
                     "Key": r.plan.key,
                 }
             )
-        return pd.DataFrame(rows)
+        table = pd.DataFrame(rows)
+        tail = ["Seed", "Status", "Message", "Key"]  # after every setting (noise ones too)
+        return table[[c for c in table.columns if c not in tail] + tail] if rows else table
 
 
 def kind_of(plan: PlannedRun) -> str:
