@@ -303,7 +303,8 @@ def verdict(study: dict[str, Any], checked: Any, refusal: str) -> None:
     if study.get("noise") or study.get("robust"):
         if refusal and drafts.is_robust_refusal(refusal):
             shown = drafts.noise_field_rows(refusal, study)
-            st.error(f"The study runner refuses this noise entry: {shown}")
+            what = "robust setting" if ": robust" in refusal else "noise entry"
+            st.error(f"The study runner refuses this {what}: {shown}")
         elif checked is not None and checked.robust is not None:
             from engine.study.status import study_status
 

@@ -386,3 +386,14 @@ def test_noise_rows_round_trip_any_entries():
         assert drafts.noise_from_rows(shown, entries) == entries
 
     check()
+
+
+def test_a_bad_robust_setting_is_one_message_naming_the_field(app_env):
+    (app_env / "studies" / "r.toml").write_text(TINY.replace("NOISE", NOISE))
+    at = _open(new_app().run(), "r.toml")
+    at.number_input(key="w:study.rb_fp").set_value(0.3).run()
+    msgs = [m for m in errors(at) if "refuses this robust setting" in m]
+    assert len(msgs) == 1 and "robust.force_probability" in msgs[0], errors(at)
+    assert not at.exception
+    at.number_input(key="w:study.rb_fp").set_value(0.95).run()
+    assert errors(at) == [] and at.session_state["study"]["robust"]["force_probability"] == 0.95
