@@ -8,7 +8,7 @@ import pandas as pd
 import streamlit as st
 
 from app import draft as drafts
-from app import heldcheck, services, state
+from app import heldcheck, noise_editor, services, state
 from app.files import list_studies, parse_toml_upload, studies_dir
 from app.studyfile import draft_from_data, open_study, read_text, renamed_for, save_study, to_toml
 
@@ -21,6 +21,12 @@ def _put(section: dict, key: str, value, default) -> None:
     opening a file and looking at it is not an unsaved change)."""
     if key in section or value != default:
         section[key] = value
+
+
+def _set_study(data: dict, file_name: str = "", text: str = "") -> None:
+    """Open a draft; the Save-as field then shows its file name (not the last study's)."""
+    st.session_state.pop("study.save_as", None)
+    state.set_study(data, file_name, text)
 
 
 def _seed(name: str, value):
@@ -52,7 +58,7 @@ with st.container(border=True):
         if st.button("Open", disabled=not choice, key="study.open"):
             with services.errors(f"Opening {choice}"):
                 data, file_name = open_study(choice)
-                state.set_study(data, file_name, read_text(file_name))
+                _set_study(data, file_name, read_text(file_name))
                 state.flash("success", f"Opened {file_name}.")
                 st.rerun()
     with c2:
@@ -80,12 +86,12 @@ with st.container(border=True):
                 st.rerun()
     with c3:
         if st.button("New: paper's study", key="study.new_paper"):
-            state.set_study(drafts.new_draft(), "", drafts.paper_study_text())
+            _set_study(drafts.new_draft(), "", drafts.paper_study_text())
             st.rerun()
         if st.button("New: empty", key="study.new_empty"):
             empty = drafts.new_draft()
             empty.update(name="new_study", description="", factors=[])
-            state.set_study(empty, "")
+            _set_study(empty, "")
             st.rerun()
     up = st.file_uploader(
         "…or upload a study file (TOML, read as data)", type=["toml"], key="study.upload"
@@ -93,7 +99,7 @@ with st.container(border=True):
     if up is not None and st.button("Load the uploaded file", key="study.load_upload"):
         with services.errors(f"Reading {up.name}"):
             data = draft_from_data(parse_toml_upload(up.getvalue(), up.name), up.name)
-            state.set_study(data, "", up.getvalue().decode("utf-8"))
+            _set_study(data, "", up.getvalue().decode("utf-8"))
             state.flash("success", f"Loaded {up.name}; save it to keep it in {studies_dir()}.")
             st.rerun()
     if state.unsaved():
@@ -580,14 +586,25 @@ an["region"] = c[4].selectbox(
     "axial points",
 )
 
+# ------------------------------------------------------------------ noise factors
+noise_editor.section(study, specs, _seed, _put)
+
 # ------------------------------------------------------------------ engine check
-st.subheader("Check")
+checked, refusal = None, ""
 if not problems:
     try:
         checked = drafts.engine_study(study, state.study_file() or "this study")
     except services.DamperlabError as exc:
-        st.error(f"The study runner refuses this study: {exc}")
-    else:
+        refusal = str(exc)
+noise_editor.verdict(study, checked, refusal)
+
+st.subheader("Check")
+if not problems:
+    if refusal and drafts.is_robust_refusal(refusal):
+        st.error("The study runner refuses this study: see the noise factors above.")
+    elif refusal:
+        st.error(f"The study runner refuses this study: {refusal}")
+    elif checked is not None:
         st.success(
             f"The study is valid: {checked.build_design().n_runs} design runs"
             + (
