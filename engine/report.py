@@ -616,6 +616,7 @@ def _nlp_figures(a, search: dict[str, Any]) -> list[tuple[str, str, Any]]:
 def _comparison_figures(a) -> list[tuple[str, str, Any]]:
     from engine import figures as F
     from engine.physics.valves import disc_characteristic
+    from engine.valve_curve import curve_flow
 
     out = []
     base, conf = a.baseline, a.confirmation
@@ -639,7 +640,7 @@ def _comparison_figures(a) -> list[tuple[str, str, Any]]:
                 continue
             ch = disc_characteristic(node)
             dp = np.linspace(0, max(node.P2 * 1.6, node.P2 + 2.0), 200)
-            curves[label] = (dp, ch.flow(dp))
+            curves[label] = (dp, curve_flow(ch, dp))  # numpy: no numba load
             knots[label] = {"Q1": (node.Q1, node.P1), "Q2/P2": (node.Q2, node.P2)}
         if curves:
             out.append(

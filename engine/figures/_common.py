@@ -294,21 +294,30 @@ def band_legend(zmin: float, zmax: float, levels: Sequence[float], digits: int =
     return {"colorscale": scale, "cmin": lo, "cmax": hi, "labels": labels, "colors": colors}
 
 
-def add_band_legend(fig, bands: Mapping[str, Any], title: str = "") -> None:
-    """Legend entries (filled squares) of the bands of :func:`band_legend`, low to high."""
+def band_legend_traces(bands: Mapping[str, Any], title: str = "") -> list[dict[str, Any]]:
+    """Legend entries (filled squares, trace dicts) of the bands of :func:`band_legend`,
+    low to high."""
+    out = []
     for label, color in zip(bands["labels"], bands["colors"], strict=True):
-        fig.add_trace(
-            go.Scatter(
-                x=[None],
-                y=[None],
-                mode="markers",
-                marker=dict(symbol="square", size=13, color=color, line=dict(width=0.5)),
-                name=label,
-                legendgroup="bands",
-                legendgrouptitle_text=title or None,
-                hoverinfo="skip",
-            )
+        trace = dict(
+            type="scatter",
+            x=[None],
+            y=[None],
+            mode="markers",
+            marker=dict(symbol="square", size=13, color=color, line=dict(width=0.5)),
+            name=label,
+            legendgroup="bands",
+            hoverinfo="skip",
         )
+        if title:
+            trace["legendgrouptitle"] = dict(text=title)
+        out.append(trace)
+    return out
+
+
+def add_band_legend(fig, bands: Mapping[str, Any], title: str = "") -> None:
+    """Add the legend entries of :func:`band_legend_traces` to ``fig``."""
+    fig.add_traces(band_legend_traces(bands, title))
 
 
 def nice_levels(zmin: float, zmax: float, n: int = 12) -> dict[str, Any]:

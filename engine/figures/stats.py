@@ -22,7 +22,6 @@ from engine.figures._common import (
     RED,
     REF_COLOR,
     as_factors,
-    axis_names,
     evaluate,
     fmt,
     frame_for,
@@ -31,6 +30,7 @@ from engine.figures._common import (
     require_columns,
     styled,
 )
+from engine.figures._spec import figure, styled_layout, subplot_grid
 from engine.rsm import dist
 
 #: MiniTab's factor letters: A, B, ... without I
@@ -273,10 +273,10 @@ def four_in_one(
         raise InputError(f"order: need {r.size} values, got {obs.size}")
     rlabel = "Residual" if kind == "Regular" else f"{kind} Residual"
     osm, osr, slope, intercept = dist.normal_probability(r)
-    fig = make_subplots(
-        rows=2,
-        cols=2,
-        subplot_titles=("Normal Probability Plot", "Versus Fits", "Histogram", "Versus Order"),
+    layout, refs = subplot_grid(
+        2,
+        2,
+        titles=("Normal Probability Plot", "Versus Fits", "Histogram", "Versus Order"),
         horizontal_spacing=0.11,
         vertical_spacing=0.22,  # room for row 1's axis titles below the row-2 titles
     )
@@ -285,42 +285,53 @@ def four_in_one(
     pct = np.array([1, 5, 10, 20, 30, 50, 70, 80, 90, 95, 99])
     srt = np.argsort(obs, kind="stable")
     traces = [
-        go.Scatter(x=osr, y=osm, mode="markers", marker=marker, name="residuals"),
-        go.Scatter(x=slope * q + intercept, y=q, mode="lines", line=dict(color=RED), name="fit"),
-        go.Scatter(x=yhat, y=r, mode="markers", marker=marker),
-        go.Histogram(x=r, marker=dict(color=BLUE, line=dict(color="white", width=1))),
-        go.Scatter(
-            x=obs[srt], y=r[srt], mode="lines+markers", marker=marker, line=dict(color=BLUE)
+        dict(type="scatter", x=osr, y=osm, mode="markers", marker=marker, name="residuals"),
+        dict(
+            type="scatter",
+            x=slope * q + intercept,
+            y=q,
+            mode="lines",
+            line=dict(color=RED),
+            name="fit",
+        ),
+        dict(type="scatter", x=yhat, y=r, mode="markers", marker=marker),
+        dict(type="histogram", x=r, marker=dict(color=BLUE, line=dict(color="white", width=1))),
+        dict(
+            type="scatter",
+            x=obs[srt],
+            y=r[srt],
+            mode="lines+markers",
+            marker=marker,
+            line=dict(color=BLUE),
         ),
     ]
-    fig.add_traces(traces, rows=[1, 1, 1, 2, 2], cols=[1, 1, 2, 1, 2])
-    (x1, y1), (x2, y2), (x3, y3), (x4, y4) = (
-        axis_names(fig, r_, c_) for r_, c_ in ((1, 1), (1, 2), (2, 1), (2, 2))
-    )
+    for trace, cell in zip(traces, (0, 0, 1, 2, 3), strict=True):
+        trace["xaxis"], trace["yaxis"] = refs[cell]
+    (x1, y1), (x2, y2), (x3, y3), (x4, y4) = (("xaxis" + x[1:], "yaxis" + y[1:]) for x, y in refs)
+
+    def titled(text: str, **kw: Any) -> dict[str, Any]:
+        return dict(title=dict(text=text), **kw)
+
     axes = {
-        y1: dict(
-            tickvals=dist.norm_ppf(pct / 100),
-            ticktext=[str(p) for p in pct],
-            title_text="Percent",
-        ),
-        x1: dict(title_text=rlabel),
-        x2: dict(title_text="Fitted Value"),
-        y2: dict(title_text=rlabel),
-        x3: dict(title_text=rlabel),
-        y3: dict(title_text="Frequency"),
-        x4: dict(title_text="Observation Order"),
-        y4: dict(title_text=rlabel),
+        y1: titled("Percent", tickvals=dist.norm_ppf(pct / 100), ticktext=[str(p) for p in pct]),
+        x1: titled(rlabel),
+        x2: titled("Fitted Value"),
+        y2: titled(rlabel),
+        x3: titled(rlabel),
+        y3: titled("Frequency"),
+        x4: titled("Observation Order"),
+        y4: titled(rlabel),
     }
     zero = dict(type="line", x0=0, x1=1, y0=0, y1=0, line=dict(color=GREY, dash="dash"))
     shapes = [
-        {**zero, "xref": f"x{x2[5:]} domain", "yref": f"y{y2[5:]}"},
-        {**zero, "xref": f"x{x4[5:]} domain", "yref": f"y{y4[5:]}"},
+        {**zero, "xref": f"{refs[1][0]} domain", "yref": refs[1][1]},
+        {**zero, "xref": f"{refs[3][0]} domain", "yref": refs[3][1]},
     ]
     title = f"Residual Plots for {response}" if response else "Residual Plots"
-    small = dict(title_font=dict(size=12), title_standoff=4)
-    annotations = [{**a.to_plotly_json(), "font": {"size": 13}} for a in fig.layout.annotations]
-    styled(
-        fig,
+    small = dict(title=dict(font=dict(size=12), standoff=4))
+    annotations = [{**a, "font": {"size": 13}} for a in layout.pop("annotations")]
+    styled_layout(
+        layout,
         title,
         height=640,
         axes=axes,
@@ -329,7 +340,7 @@ def four_in_one(
         annotations=annotations,
         showlegend=False,
     )
-    return fig
+    return figure(traces, layout)
 
 
 def _curves(predict, factors, held, n):

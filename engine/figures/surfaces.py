@@ -28,6 +28,7 @@ from engine.figures._common import (
     as_factors,
     axis_range,
     band_legend,
+    band_legend_traces,
     band_levels,
     contour_levels,
     evaluate,
@@ -38,6 +39,7 @@ from engine.figures._common import (
     nice_levels,
     styled,
 )
+from engine.figures._spec import array, figure, merge, styled_layout, subplot_grid
 
 Predict = Callable[[pd.DataFrame], Any]
 #: a horizontal legend at the bottom of the figure, below the x-axis title
@@ -78,10 +80,10 @@ def _points(fig, mark_points, optimum, x: Factor, y: Factor, row=None, col=None,
         fig.add_trace(trace, row=row, col=col)
 
 
-def _point_traces(mark_points, optimum, x: Factor, y: Factor, legend=True) -> list:
-    """Marker traces of the design points (open circles; a ``Compensable`` column's False
-    rows as red crosses: runs whose re-shim could not hold the force curve) and the optimum
-    (when given)."""
+def _point_traces(mark_points, optimum, x: Factor, y: Factor, legend=True) -> list[dict]:
+    """Marker traces (dicts) of the design points (open circles; a ``Compensable``
+    column's False rows as red crosses: runs whose re-shim could not hold the force curve)
+    and the optimum (when given)."""
     out = []
     if mark_points is not None:
         if x.name not in mark_points or y.name not in mark_points:
@@ -93,9 +95,10 @@ def _point_traces(mark_points, optimum, x: Factor, y: Factor, legend=True) -> li
         )
         good = mark_points[~bad]
         out.append(
-            go.Scatter(
-                x=good[x.name],
-                y=good[y.name],
+            dict(
+                type="scatter",
+                x=array(good[x.name]),
+                y=array(good[y.name]),
                 mode="markers",
                 marker=dict(color="black", size=7, symbol="circle-open", line=dict(width=1.5)),
                 name="design points",
@@ -105,9 +108,10 @@ def _point_traces(mark_points, optimum, x: Factor, y: Factor, legend=True) -> li
         )
         if bad.any():
             out.append(
-                go.Scatter(
-                    x=mark_points[x.name][bad],
-                    y=mark_points[y.name][bad],
+                dict(
+                    type="scatter",
+                    x=array(mark_points[x.name][bad]),
+                    y=array(mark_points[y.name][bad]),
                     mode="markers",
                     marker=dict(color="crimson", size=8, symbol="x-thin", line=dict(width=2)),
                     name="not compensable",
@@ -119,7 +123,8 @@ def _point_traces(mark_points, optimum, x: Factor, y: Factor, legend=True) -> li
         if x.name not in optimum or y.name not in optimum:
             raise InputError(f"optimum: needs values of {x.name!r} and {y.name!r}")
         out.append(
-            go.Scatter(
+            dict(
+                type="scatter",
                 x=[optimum[x.name]],
                 y=[optimum[y.name]],
                 mode="markers",
@@ -145,6 +150,20 @@ def _contour_trace(xs, ys, z, levels, response, **kw) -> go.Contour:
         line=dict(width=0.6, color="rgba(40,40,40,0.5)"),
         hovertemplate="%{x:.4g}, %{y:.4g}: " + (response or "y") + " = %{z:.4g}<extra></extra>",
         **contour_levels(levels),
+        **kw,
+    )
+
+
+def _contour_dict(xs, ys, z, response, **kw) -> dict[str, Any]:
+    """:func:`_contour_trace` (no levels) as a trace dict."""
+    return dict(
+        type="contour",
+        x=xs,
+        y=ys,
+        z=z,
+        contours=dict(coloring="heatmap", showlabels=True, labelfont=dict(size=10, color="#222")),
+        line=dict(width=0.6, color="rgba(40,40,40,0.5)"),
+        hovertemplate="%{x:.4g}, %{y:.4g}: " + (response or "y") + " = %{z:.4g}<extra></extra>",
         **kw,
     )
 
@@ -302,10 +321,10 @@ def contour_subsurfaces(
             f"{y.name} vs {x.name}"
             + ("<br>" + ", ".join(f"{f.name} = {fmt(held[f.name])}" for f in rest) if rest else "")
         )
-    fig = make_subplots(
-        rows=nrows,
-        cols=ncols,
-        subplot_titles=titles,
+    layout, refs = subplot_grid(
+        nrows,
+        ncols,
+        titles=titles,
         horizontal_spacing=0.1,
         vertical_spacing=0.22 if nrows > 1 else 0.1,
     )
@@ -319,41 +338,38 @@ def contour_subsurfaces(
         lv = contour_levels(levels)
         if not lv:  # the same round levels on every panel
             lv = nice_levels(zmin, zmax)
+    data: list[dict[str, Any]] = []
     for k, ((x, y), (xs, ys, z)) in enumerate(zip(pairs, grids, strict=True)):
-        r, c = divmod(k, ncols)
-        trace = _contour_trace(xs, ys, z, None, response, coloraxis="coloraxis")
-        trace.update(**lv)
-        fig.add_trace(trace, row=r + 1, col=c + 1)
-        fig.update_xaxes(title_text=x.label, **axis_range(x), row=r + 1, col=c + 1)
-        fig.update_yaxes(title_text=y.label, **axis_range(y), row=r + 1, col=c + 1)
+        xr, yr = refs[k]
+        trace = _contour_dict(xs, ys, z, response, coloraxis="coloraxis")
+        merge(trace, lv)
+        trace["xaxis"], trace["yaxis"] = xr, yr
+        data.append(trace)
+        merge(layout["xaxis" + xr[1:]], {"title": {"text": x.label}, **axis_range(x)})
+        merge(layout["yaxis" + yr[1:]], {"title": {"text": y.label}, **axis_range(y)})
     if banded:
-        add_band_legend(fig, b, ztitle)
+        data += band_legend_traces(b, ztitle)
     for k, (x, y) in enumerate(pairs):
-        r, c = divmod(k, ncols)
-        _points(fig, mark_points, optimum, x, y, r + 1, c + 1, legend=k == 0)
+        for trace in _point_traces(mark_points, optimum, x, y, legend=k == 0):
+            trace["xaxis"], trace["yaxis"] = refs[k]
+            data.append(trace)
     if banded:
-        fig.update_layout(
-            coloraxis=dict(
-                colorscale=b["colorscale"], cmin=b["cmin"], cmax=b["cmax"], showscale=False
-            )
+        layout["coloraxis"] = dict(
+            colorscale=b["colorscale"], cmin=b["cmin"], cmax=b["cmax"], showscale=False
         )
     else:
-        fig.update_layout(
-            coloraxis=dict(
-                colorscale=COLORSCALE,
-                cmin=zmin,
-                cmax=zmax,
-                colorbar=dict(title=dict(text=ztitle)),
-            )
+        layout["coloraxis"] = dict(
+            colorscale=COLORSCALE, cmin=zmin, cmax=zmax, colorbar=dict(title=dict(text=ztitle))
         )
     title = f"Contour sub-surfaces of {response}" if response else "Contour sub-surfaces"
-    styled(fig, title, height=360 * nrows + 110, width=None)
+    styled_layout(layout, title, height=360 * nrows + 110, width=None)
     if banded:
-        fig.update_layout(legend=SIDE_LEGEND, margin=dict(t=110, r=150))
+        merge(layout, dict(legend=SIDE_LEGEND, margin=dict(t=110, r=150)))
     else:
-        fig.update_layout(legend=BOTTOM_LEGEND, margin=dict(t=110, b=95))
-    fig.update_annotations(font_size=12)
-    return fig
+        merge(layout, dict(legend=BOTTOM_LEGEND, margin=dict(t=110, b=95)))
+    for note in layout.get("annotations", []):
+        note["font"] = {**note["font"], "size": 12}
+    return figure(data, layout)
 
 
 def surface_3d(
@@ -673,8 +689,9 @@ def overlaid_contour(
     scale = []
     for k, f in enumerate(fills):  # a stepped colour scale: code k -> fills[k]
         scale += [[k / n, f], [(k + 1) / n, f]]
-    fig = go.Figure(
-        go.Heatmap(
+    data: list[dict[str, Any]] = [
+        dict(
+            type="heatmap",
             x=xs,
             y=ys,
             z=code,
@@ -684,14 +701,14 @@ def overlaid_contour(
             showscale=False,
             hovertemplate="%{x:.4g}, %{y:.4g}<extra></extra>",
         )
-    )
-    traces = []
+    ]
     for k, name in enumerate(names):
         for bound, dash in zip(limits[name], ("dash", "solid"), strict=True):
             if bound is None:
                 continue
-            traces.append(
-                go.Contour(
+            data.append(
+                dict(
+                    type="contour",
                     x=xs,
                     y=ys,
                     z=values[name],
@@ -717,8 +734,9 @@ def overlaid_contour(
         for nm, c in zip(names, colors, strict=True)
     ]
     for text, fill in legend:
-        traces.append(
-            go.Scatter(
+        data.append(
+            dict(
+                type="scatter",
                 x=[None],
                 y=[None],
                 mode="markers",
@@ -726,7 +744,7 @@ def overlaid_contour(
                 marker=dict(symbol="square", size=14, color=fill, line=dict(color="#666", width=1)),
             )
         )
-    fig.add_traces([*traces, *_point_traces(mark_points, optimum, x, y)])
+    data += _point_traces(mark_points, optimum, x, y)
     fs = as_factors(factors) if factors is not None else None
     sub = ""
     if fs is not None:
@@ -738,11 +756,13 @@ def overlaid_contour(
         )
     if left_out:
         sub = (sub + "; " if sub else "") + "left out (nothing to fit): " + ", ".join(left_out)
-    styled(fig, "Overlaid Contour Plot" + (f"<br><sup>{sub}</sup>" if sub else ""), height=520)
-    fig.update_xaxes(title_text=x.label, **axis_range(x))
-    fig.update_yaxes(title_text=y.label, **axis_range(y))
-    fig.update_layout(legend=BOTTOM_LEGEND, margin=dict(b=95))
-    return fig
+    layout = styled_layout(
+        {}, "Overlaid Contour Plot" + (f"<br><sup>{sub}</sup>" if sub else ""), height=520
+    )
+    layout["xaxis"] = {"title": {"text": x.label}, **axis_range(x)}
+    layout["yaxis"] = {"title": {"text": y.label}, **axis_range(y)}
+    merge(layout, dict(legend=BOTTOM_LEGEND, margin=dict(b=95)))
+    return figure(data, layout)
 
 
 def _fade(color: str, alpha: float = 0.3) -> str:
