@@ -16,14 +16,15 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
 import plotly.graph_objects as go
 import plotly.io as pio
 
 
 def merge(dst: dict[str, Any], src: Mapping[str, Any]) -> dict[str, Any]:
     """Merge ``src`` into ``dst`` as ``update_layout`` does (in place, returned): dicts
-    merge key by key, any other value (lists of shapes or annotations too) replaces."""
+    merge key by key, any other value replaces. A list (shapes, annotations) replaces
+    too, where ``update_layout`` would merge it element by element into a list already
+    there: the builders set each list once."""
     for k, v in src.items():
         if isinstance(v, Mapping) and isinstance(dst.get(k), dict):
             merge(dst[k], v)
@@ -57,24 +58,26 @@ def subplot_grid(
     Returns the layout dict and, per cell, the trace's axis references (``("x2", "y2")``).
     Spacings are fractions of the plotting area, as in ``make_subplots``.
     """
-    width = (1.0 - horizontal_spacing * (cols - 1)) / cols
-    height = (1.0 - vertical_spacing * (rows - 1)) / rows
+    # the arithmetic of make_subplots, operation for operation (same floats)
+    widths = [(1.0 - horizontal_spacing * (cols - 1)) / cols] * cols
+    heights = [(1.0 - vertical_spacing * (rows - 1)) / rows] * rows
     layout: dict[str, Any] = {}
     refs: list[tuple[str, str]] = []
     domains: list[tuple[list[float], list[float]]] = []
     for r in range(rows):
         rr = rows - 1 - r  # make_subplots counts rows from the bottom (start_cell top-left)
-        y0 = height * rr + rr * vertical_spacing
-        y1 = min(y0 + height, 1.0)
-        y0 = 0.0 if -0.01 < y0 < 0.0 else y0
+        y0 = sum(heights[:rr]) + rr * vertical_spacing
+        y1 = y0 + heights[-1 - r]
+        y0, y1 = max(0.0, y0), min(1.0, y1)
         for c in range(cols):
-            x0 = width * c + c * horizontal_spacing
+            x0 = sum(widths[:c]) + c * horizontal_spacing
+            xd, yd = [max(0.0, x0), min(1.0, x0 + widths[c])], [y0, y1]
             k = r * cols + c + 1
             n = "" if k == 1 else str(k)
-            layout[f"xaxis{n}"] = {"anchor": f"y{n}", "domain": [x0, x0 + width]}
-            layout[f"yaxis{n}"] = {"anchor": f"x{n}", "domain": [y0, y1]}
+            layout[f"xaxis{n}"] = {"anchor": f"y{n}", "domain": xd}
+            layout[f"yaxis{n}"] = {"anchor": f"x{n}", "domain": list(yd)}
             refs.append((f"x{n}", f"y{n}"))
-            domains.append(([x0, x0 + width], [y0, y1]))
+            domains.append((xd, yd))
     notes = [
         {
             "y": yd[1],
@@ -146,6 +149,9 @@ def figure(data: list[dict[str, Any]], layout: dict[str, Any]) -> go.Figure:
     return fig
 
 
-def finite_float(v: Any) -> float:
-    """``float(v)``: a numpy scalar as a Python float, as validation stores it."""
-    return float(np.asarray(v, dtype=float))
+def named_scale(name: str) -> list[list[Any]]:
+    """A named colour scale as the list of ``[position, colour]`` plotly's validation
+    makes of it (plotly.js knows only a few names)."""
+    from _plotly_utils.basevalidators import ColorscaleValidator
+
+    return [list(p) for p in ColorscaleValidator("colorscale", "coloraxis").validate_coerce(name)]

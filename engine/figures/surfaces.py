@@ -39,7 +39,14 @@ from engine.figures._common import (
     nice_levels,
     styled,
 )
-from engine.figures._spec import array, figure, merge, styled_layout, subplot_grid
+from engine.figures._spec import (
+    array,
+    figure,
+    merge,
+    named_scale,
+    styled_layout,
+    subplot_grid,
+)
 
 Predict = Callable[[pd.DataFrame], Any]
 #: a horizontal legend at the bottom of the figure, below the x-axis title
@@ -359,7 +366,10 @@ def contour_subsurfaces(
         )
     else:
         layout["coloraxis"] = dict(
-            colorscale=COLORSCALE, cmin=zmin, cmax=zmax, colorbar=dict(title=dict(text=ztitle))
+            colorscale=named_scale(COLORSCALE),
+            cmin=zmin,
+            cmax=zmax,
+            colorbar=dict(title=dict(text=ztitle)),
         )
     title = f"Contour sub-surfaces of {response}" if response else "Contour sub-surfaces"
     styled_layout(layout, title, height=360 * nrows + 110, width=None)
