@@ -51,7 +51,7 @@ _axis = dict(
     zeroline=False,
     title_standoff=8,
 )
-TEMPLATE = go.layout.Template(pio.templates["plotly_white"])
+TEMPLATE = go.layout.Template(pio.templates["plotly_white"], _validate=False)  # plotly's own, valid
 TEMPLATE.layout.update(
     font=dict(family=FONT_FAMILY, size=13, color="#222"),
     title=dict(font=dict(size=16), x=0.0, xanchor="left", xref="paper"),

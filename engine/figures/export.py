@@ -13,6 +13,7 @@ range, and the template written once per fragment instead of once per figure.
 from __future__ import annotations
 
 import base64
+import copy
 import gzip
 import hashlib
 import html
@@ -180,15 +181,52 @@ def display_trace(trace: dict[str, Any]) -> dict[str, Any]:
     return trace
 
 
+#: plotly.js's typed-array dtypes (``_plotly_utils.utils.plotlyjsShortTypes``)
+_SHORT_TYPES = {
+    "int8": "i1",
+    "uint8": "u1",
+    "int16": "i2",
+    "uint16": "u2",
+    "int32": "i4",
+    "uint32": "u4",
+    "float32": "f4",
+    "float64": "f8",
+}
+
+
+def typed_array_spec(v: np.ndarray) -> Any:
+    """A numeric array as plotly.js's typed-array spec ``{"dtype", "bdata"[, "shape"]}``:
+    what ``_plotly_utils.utils.to_typed_array_spec`` writes (64-bit integers narrowed to
+    the smallest type that holds them, else left as they are), without its per-array
+    dataframe-library dispatch (a third of the HTML's write time)."""
+    v = np.ascontiguousarray(v)
+    if v.dtype.kind in "iu" and v.dtype.itemsize == 8:
+        lo, hi = v.min(), v.max()
+        for t in (
+            ("int8", "int16", "int32") if v.dtype.kind == "i" else ("uint8", "uint16", "uint32")
+        ):
+            info = np.iinfo(t)
+            if lo >= info.min and hi <= info.max:
+                v = v.astype(t)
+                break
+        else:
+            return v
+    short = _SHORT_TYPES.get(str(v.dtype))
+    if short is None:
+        return v
+    spec = {"dtype": short, "bdata": base64.b64encode(v).decode("ascii")}
+    if v.ndim > 1:
+        spec["shape"] = str(v.shape)[1:-1]
+    return spec
+
+
 def _typed(obj: Any) -> Any:
     """numpy arrays in a plotly dict as plotly.js typed-array specs (base64), in place."""
-    from _plotly_utils.utils import to_typed_array_spec
-
     if isinstance(obj, dict):
         for k, v in obj.items():
             if isinstance(v, np.ndarray):
                 if k not in ("range",) and v.dtype.kind in "iuf" and v.size:
-                    obj[k] = to_typed_array_spec(v)
+                    obj[k] = typed_array_spec(v)
             elif isinstance(v, dict | list):
                 _typed(v)
     elif isinstance(obj, list):
@@ -205,6 +243,23 @@ def _json(obj: Any, *, typed: bool = True) -> str:
 
     text = json.dumps(_typed(obj) if typed else obj, cls=PlotlyJSONEncoder, separators=(",", ":"))
     return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def _template_key(tpl: dict | None, templates: dict[str, str], seen: list) -> str:
+    """The key of a figure's template in the fragment's ``templates`` (its JSON's sha256,
+    added there on first sight; ``""`` for none). ``seen`` holds the templates met so far
+    with their keys: an equal template (the figures' usual case) is found without writing
+    its JSON again."""
+    if not tpl:
+        return ""
+    for known, key in seen:
+        if known is tpl or known == tpl:
+            return key
+    text = _json(copy.deepcopy(tpl), typed=False)
+    key = hashlib.sha256(text.encode()).hexdigest()[:12]
+    templates.setdefault(key, f"window.damperlabTemplates[{key!r}] = {text};")
+    seen.append((tpl, key))
+    return key
 
 
 def figures_to_html(
@@ -238,6 +293,7 @@ def figures_to_html(
     parts = [plotlyjs_script()] if include_plotlyjs else []
     parts.append(_DRAW_JS)
     templates: dict[str, str] = {}
+    seen: list[tuple[dict, str]] = []
     config = _json(dict(HTML_CONFIG), typed=False)
     for k, item in enumerate(figs):
         try:
@@ -247,14 +303,10 @@ def figures_to_html(
         if not isinstance(fig, go.Figure):
             raise InputError(f"figs[{k}]: expected a plotly Figure, got {type(fig).__name__}")
         data = [display_trace(t.to_plotly_json()) for t in fig.data]
-        layout = fig.layout.to_plotly_json()
-        tpl = layout.pop("template", None)
-        key = ""
-        if tpl:
-            text = _json(tpl, typed=False)
-            key = hashlib.sha256(text.encode()).hexdigest()[:12]
-            if key not in templates:
-                templates[key] = f"window.damperlabTemplates[{key!r}] = {text};"
+        # the layout without its template (copied once per template, not per figure)
+        props = fig.layout._props
+        layout = {k: copy.deepcopy(v) for k, v in props.items() if k != "template"}
+        key = _template_key(props.get("template"), templates, seen)
         div_id = str(uuid.uuid4())
         height = f"{fig.layout.height or 450}px"
         div = (
