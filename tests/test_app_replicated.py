@@ -101,7 +101,8 @@ def test_replicated_study_report_has_lack_of_fit_and_pure_error(replicated):
     assert job.wait(300) and job.status == "done", job.error
     at.run()  # the page sees the job done, says so (once) and shows the downloads
     assert errors(at) == []
-    assert any(s.value.startswith("The report was written in") for s in at.success)
+    done = [s.value for s in at.success if s.value.startswith("The report was written in")]
+    assert len(done) == 1 and f"{report} (" in done[0] and " MB; analysis " in done[0], done
     assert "Download the HTML report" in [b.label for b in at.get("download_button")]
     page = report.read_text(encoding="utf-8")
     assert page.count("Lack-of-Fit") >= 6 and page.count("Pure Error") >= 6

@@ -10,9 +10,12 @@ import streamlit as st
 from app import analysis, runner, services, state
 from app import draft as drafts
 from app.jobs import Job
+from app.reportfile import report_file_caption, written_message
 from engine.report import report_from_dir
 
 PAGE = "report"
+
+
 study = state.study()
 
 st.title("Report")
@@ -52,13 +55,15 @@ else:
     ):
 
         def work(job, out_dir, images):
+            # the function `damperlab report OUT` calls: the analysis from the store, then
+            # the report (numpy only: nothing compiled is loaded into the app's process)
             job.report(0.1, "analysing the stored runs and drawing the figures")
             return report_from_dir(out_dir, images=images)
 
         state.set_job("report", Job("report", work, str(out), bool(images)))
         st.rerun()
 
-    @st.fragment(run_every=1.0 if job is not None and job.running else None)
+    @st.fragment(run_every=0.5 if job is not None and job.running else None)
     def _progress() -> None:
         job = state.job("report")
         if job is None:
@@ -69,12 +74,9 @@ else:
             st.error(f"The report could not be written: {job.error}")
         elif st.session_state.get(state.wkey(PAGE, "shown")) != id(job):
             st.session_state[state.wkey(PAGE, "shown")] = id(job)
-            skipped = (job.result or {}).get("skipped") or {}
-            state.flash(
-                "success",
-                f"The report was written in {job.elapsed:.1f} s: {out / 'report.html'} "
-                "(download it below).",
-            )
+            res = job.result or {}
+            skipped = res.get("skipped") or {}
+            state.flash("success", written_message(job.elapsed, res))
             for what, why in skipped.items():
                 state.flash("warning", f"{what.upper()} not written: {why}")
             st.rerun(scope="app")
@@ -83,6 +85,7 @@ else:
     html_path = out / "report.html"
     if html_path.is_file():
         st.subheader("Downloads")
+        st.caption(report_file_caption(html_path))
         c = st.columns(3)
         c[0].download_button(
             "Download the HTML report",
