@@ -35,7 +35,7 @@ def _validated(fig: go.Figure) -> dict:
     return json.loads(go.Figure(fig.to_dict()).to_json())
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(
     rows=st.integers(1, 3),
     cols=st.integers(1, 3),

@@ -68,14 +68,16 @@ def subplot_grid(
         rr = rows - 1 - r  # make_subplots counts rows from the bottom (start_cell top-left)
         y0 = sum(heights[:rr]) + rr * vertical_spacing
         y1 = y0 + heights[-1 - r]
-        y0, y1 = max(0.0, y0), min(1.0, y1)
+        y0 = 0.0 if -0.01 < y0 < 0.0 else 1.0 if 1.0 < y0 < 1.01 else y0  # its rounding
+        y1 = 0.0 if -0.01 < y1 < 0.0 else 1.0 if 1.0 < y1 < 1.01 else y1
         for c in range(cols):
             x0 = sum(widths[:c]) + c * horizontal_spacing
-            xd, yd = [max(0.0, x0), min(1.0, x0 + widths[c])], [y0, y1]
+            xd, yd = [x0, x0 + widths[c]], [y0, y1]
             k = r * cols + c + 1
             n = "" if k == 1 else str(k)
-            layout[f"xaxis{n}"] = {"anchor": f"y{n}", "domain": xd}
-            layout[f"yaxis{n}"] = {"anchor": f"x{n}", "domain": list(yd)}
+            # the axes' domains clamped to [0, 1], the titles placed on the unclamped x
+            layout[f"xaxis{n}"] = {"anchor": f"y{n}", "domain": [max(0.0, x0), min(1.0, xd[1])]}
+            layout[f"yaxis{n}"] = {"anchor": f"x{n}", "domain": [max(0.0, y0), min(1.0, y1)]}
             refs.append((f"x{n}", f"y{n}"))
             domains.append((xd, yd))
     notes = [
