@@ -281,7 +281,8 @@ def _nlp_tables(a, search: dict[str, Any]) -> dict[str, pd.DataFrame]:
 
 
 def write_tables(tables: dict[str, pd.DataFrame], out: Path) -> dict[str, Any]:
-    """``tables/<name>.csv`` for each table and ``tables.xlsx`` with one sheet each."""
+    """``tables/<name>.csv`` for each table and ``tables.xlsx`` with one sheet each
+    (:mod:`engine.xlsx`: the sheets ``DataFrame.to_excel`` writes, without openpyxl)."""
     from engine.io import write_bytes_atomic, write_text_atomic
 
     folder = out / "tables"
@@ -291,19 +292,10 @@ def write_tables(tables: dict[str, pd.DataFrame], out: Path) -> dict[str, Any]:
         p = folder / f"{_slug(name)}.csv"
         write_text_atomic(p, df.to_csv(index=False, float_format="%.10g"))
         csvs.append(p)
-    import io
+    from engine.xlsx import workbook_bytes
 
-    buf = io.BytesIO()
-    used: set[str] = set()
-    with pd.ExcelWriter(buf, engine="openpyxl") as xw:
-        for name, df in tables.items():
-            sheet = re.sub(r"[\[\]:*?/\\]", "_", name)[:31]
-            while sheet in used:
-                sheet = sheet[:28] + f"_{len(used)}"
-            used.add(sheet)
-            df.to_excel(xw, sheet_name=sheet, index=False)
     xlsx = out / "tables.xlsx"
-    write_bytes_atomic(xlsx, buf.getvalue())
+    write_bytes_atomic(xlsx, workbook_bytes(tables))  # the cells pandas + openpyxl write
     return {"csv": csvs, "xlsx": xlsx}
 
 
