@@ -19,7 +19,6 @@ import math
 import re
 import zipfile
 from collections.abc import Mapping
-from xml.sax.saxutils import escape
 
 import numpy as np
 import pandas as pd
@@ -31,6 +30,13 @@ _CT = "application/vnd.openxmlformats-officedocument.spreadsheetml"
 _ILLEGAL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f]")
 #: Excel's sheet-name rules: at most 31 characters, none of []:*?/\
 SHEET_NAME_MAX = 31
+
+
+def escape(text: str, quote: bool = False) -> str:
+    """``text`` escaped for XML (``&``, ``<``, ``>``; with ``quote`` also ``"``), as
+    ``xml.sax.saxutils.escape`` does (whose import pulls in urllib, http and ssl)."""
+    text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return text.replace('"', "&quot;") if quote else text
 
 
 def column_letter(k: int) -> str:
@@ -133,7 +139,7 @@ def workbook_bytes(tables: Mapping[str, pd.DataFrame]) -> bytes:
         f'Type="{_REL}/officeDocument" Target="xl/workbook.xml"/></Relationships>'
     )
     sheets = "".join(
-        f'<sheet name="{escape(name, {chr(34): "&quot;"})}" sheetId="{k}" r:id="rId{k}"/>'
+        f'<sheet name="{escape(name, quote=True)}" sheetId="{k}" r:id="rId{k}"/>'
         for k, name in enumerate(names, start=1)
     )
     workbook = (

@@ -98,6 +98,10 @@ def _figures() -> dict[str, go.Figure]:
     opt = {"Q1": 1.0, "Q2": 6.0, "P2": 2.0, "G": 10.0}
     r, fits = rng.normal(size=15), rng.normal(size=15)
     return {
+        "pareto letters": F.pareto_chart(
+            ["Q1", "P2", "Q1*P2", "Q1*Q1"], [3.0, 0.5, 2.2, 1.0], 2.3, 0.05, "y"
+        ),
+        "pareto names": F.pareto_chart(["Q1", "P2"], [1.0, 4.0], 2.0, 0.1, letters=False),
         "four_in_one": F.four_in_one(r, fits, np.arange(15)[::-1], "Deleted", "y"),
         "subsurfaces banded": F.contour_subsurfaces(
             _predict, FACTORS, n_grid=9, response="y", unit="N", mark_points=pts, optimum=opt

@@ -62,7 +62,10 @@ TEMPLATE.layout.update(
     margin=dict(l=70, r=30, t=70, b=60),
     hoverlabel=dict(font=dict(family=FONT_FAMILY)),
 )
-pio.templates["damperlab"] = TEMPLATE
+try:  # registered as it is: TemplatesConfig.__setitem__ would validate a copy (0.1-0.2 s)
+    pio.templates._templates["damperlab"] = TEMPLATE
+except AttributeError:  # a plotly without that store
+    pio.templates["damperlab"] = TEMPLATE
 #: every figure made after this import starts with the damperlab template: plotly sets a
 #: default template without validating it (0.4 ms a figure), while ``template=`` in
 #: ``update_layout`` rebuilds and validates the whole template (13 ms a figure)

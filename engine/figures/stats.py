@@ -150,16 +150,15 @@ def pareto_chart(
     ys = [shown[i] for i in order][::-1]
     xs = t[order][::-1]
     colors = [BLUE if v > t_crit else GREY for v in xs]
-    fig = go.Figure(
-        go.Bar(
-            x=xs,
-            y=ys,
-            orientation="h",
-            marker=dict(color=colors, line=dict(color="#30475e", width=0.5)),
-            customdata=[terms[i] for i in order][::-1],
-            hovertemplate="%{customdata}: |t| = %{x:.3f}<extra></extra>",
-            showlegend=False,
-        )
+    bar = dict(
+        type="bar",
+        x=xs,
+        y=ys,
+        orientation="h",
+        marker=dict(color=colors, line=dict(color="#30475e", width=0.5)),
+        customdata=[terms[i] for i in order][::-1],
+        hovertemplate="%{customdata}: |t| = %{x:.3f}<extra></extra>",
+        showlegend=False,
     )
     vline = dict(
         type="line",
@@ -185,19 +184,19 @@ def pareto_chart(
     if letter_of:
         notes.append(factor_name_box(letter_of))
     sub = f"(response is {response}, α = {alpha:g})" if response else f"(α = {alpha:g})"
-    styled(
-        fig,
+    layout = styled_layout(
+        {},
         f"Pareto Chart of the Standardized Effects<br><sup>{sub}</sup>",
         height=max(320, 80 + 28 * len(terms)),
         axes={
-            "xaxis": dict(title_text="Standardized Effect", rangemode="tozero"),
-            "yaxis": dict(title_text="Term", type="category"),
+            "xaxis": dict(title=dict(text="Standardized Effect"), rangemode="tozero"),
+            "yaxis": dict(title=dict(text="Term"), type="category"),
         },
         shapes=[vline],
         annotations=notes,
         margin=dict(r=150 if letter_of else 30),
     )
-    return fig
+    return figure([bar], layout)
 
 
 def pareto_of_fit(
