@@ -162,7 +162,7 @@ LAYERS = [
     {"engine.simulate"},
     {"engine.solver"},
     {"engine.modes"},
-    {"engine.physics", "engine.signal", "engine.excitation"},
+    {"engine.physics", "engine.signal", "engine.excitation", "engine.valve_curve"},
     {
         "engine.params",
         "engine.errors",
@@ -170,6 +170,7 @@ LAYERS = [
         "engine.fingerprint",
         "engine.factors",
         "engine.formats",
+        "engine.xlsx",
         "engine",
     },
 ]
