@@ -1138,6 +1138,20 @@ def write_pdf(html_path: Path, pdf_path: Path, *, timeout_s: float = 120.0) -> s
     return None
 
 
+#: ``engine.study.search.SEARCH_JSON`` (tests/test_report_search_file.py)
+SEARCH_FILE = "search.json"
+
+
+def _search_outcomes(out: Path) -> dict[str, Any]:
+    """``search.json`` of the folder (:func:`engine.study.search.load_outcomes`); the
+    search module (the executors, the pipeline) is imported only when the file exists."""
+    if not (out / SEARCH_FILE).is_file():
+        return {}
+    from engine.study.search import load_outcomes
+
+    return load_outcomes(out)
+
+
 def write_report(a, out_dir: str | Path, *, images: bool = False) -> dict[str, Any]:
     """Write ``report.html``, ``tables/*.csv``, ``tables.xlsx`` (and with ``images``
     ``figures/*.png`` and ``report.pdf`` where Chromium exists) into ``out_dir``.
@@ -1146,11 +1160,10 @@ def write_report(a, out_dir: str | Path, *, images: bool = False) -> dict[str, A
     "skipped": {what: reason}}``.
     """
     from engine.io import write_text_atomic
-    from engine.study.search import load_outcomes
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    search = load_outcomes(out)
+    search = _search_outcomes(out)
     tables = report_tables(a, search)
     morris = _morris_tables(out) if a.screening is not None else {}
     tables.update(morris)
