@@ -1,6 +1,7 @@
 """The shipped study's report (its structure: 3 factors, 8 responses; 1 s runs to keep the
 test short): under 4 MB, and every figure drawn by headless Chromium with no network.
-Plus the display decimation of long traces (hypothesis)."""
+Plus the display decimation of long traces (hypothesis) and the arrays a fragment shares
+between traces (written once, drawn by each)."""
 
 from __future__ import annotations
 
@@ -114,3 +115,57 @@ def test_display_trace_leaves_short_and_marker_traces_and_keeps_precision_it_nee
     flat = 791.554 + 1e-10 * np.arange(10.0)
     kept = display_trace({"type": "scatter", "mode": "markers", "x": x[:10], "y": flat})
     assert kept["y"].dtype == np.float64
+
+
+def _two_limit_lines(tmp_path):
+    import plotly.graph_objects as go
+
+    from engine.figures import figures_to_html
+
+    xs = np.linspace(0.0, 1.0, 40)
+    z = np.add.outer(xs, xs)
+    lines = [
+        go.Contour(
+            x=xs,
+            y=xs,
+            z=z,
+            autocontour=False,
+            contours=dict(start=v, end=v, size=1.0, coloring="none"),
+            showscale=False,
+        )
+        for v in (0.5, 1.5)
+    ]
+    page = tmp_path / "shared.html"
+    html = "<html><body>" + figures_to_html([("two lines", go.Figure(lines))]) + "</body></html>"
+    page.write_text(html, encoding="utf-8")
+    return page, html
+
+
+def test_an_array_written_twice_is_written_once(tmp_path):
+    _, html = _two_limit_lines(tmp_path)
+    assert html.count('{"damperlabArray":') == 2  # both traces refer to it
+    assert len(re.findall(r"window\.damperlabArrays\['[0-9a-f]{12}'\] = ", html)) == 1
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(CHROMIUM is None, reason="no Chromium")
+def test_a_shared_array_is_drawn_by_every_trace_that_refers_to_it(tmp_path):
+    page, _ = _two_limit_lines(tmp_path)
+    p = subprocess.run(
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--proxy-server=127.0.0.1:9",
+            "--virtual-time-budget=20000",
+            "--dump-dom",
+            page.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    # each limit line drawn from the one shared grid (none without it)
+    drawn = re.findall(r'class="contourlevel"><path class="openline" d="M', p.stdout)
+    assert len(drawn) == 2

@@ -40,6 +40,9 @@ DISPLAY_POINTS = 2000
 #: float arrays are written as float32 when that moves no value by more than this fraction
 #: of the array's range (a tenth of a pixel on a 1000-pixel axis)
 FLOAT32_RTOL = 1e-4
+#: a typed array written more than once in a fragment is written once when it has at
+#: least this many base64 characters (smaller ones cost less than their reference)
+SHARE_MIN_CHARS = 1024
 
 _LOADER_JS = """
 window.damperlabPlotly = window.damperlabPlotly || (function () {
@@ -64,9 +67,24 @@ window.damperlabPlotly = window.damperlabPlotly || (function () {
 """
 _DRAW_JS = """<script type="text/javascript">
 window.damperlabTemplates = window.damperlabTemplates || {};
+window.damperlabArrays = window.damperlabArrays || {};
+window.damperlabShared = window.damperlabShared || function put(o) {
+  if (o && typeof o === "object") {
+    for (var k in o) {
+      var v = o[k];
+      if (v && typeof v === "object" && v.damperlabArray) {
+        var s = window.damperlabArrays[v.damperlabArray], c = {};
+        for (var j in s) { c[j] = s[j]; }
+        o[k] = c;
+      } else { put(v); }
+    }
+  }
+  return o;
+};
 window.damperlabDraw = window.damperlabDraw || function (id, data, layout, tpl, config) {
   (window.damperlabPlotly || Promise.resolve(window.Plotly)).then(function (P) {
     var el = document.getElementById(id);
+    window.damperlabShared(data);
     if (tpl) { layout.template = window.damperlabTemplates[tpl]; }
     if (P && el) { P.newPlot(el, data, layout, config); }
   });
@@ -295,6 +313,7 @@ def figures_to_html(
     templates: dict[str, str] = {}
     seen: list[tuple[dict, str]] = []
     config = _json(dict(HTML_CONFIG), typed=False)
+    drawn = []
     for k, item in enumerate(figs):
         try:
             title, fig = item
@@ -302,27 +321,65 @@ def figures_to_html(
             raise InputError(f"figs[{k}]: expected a (title, Figure) pair") from exc
         if not isinstance(fig, go.Figure):
             raise InputError(f"figs[{k}]: expected a plotly Figure, got {type(fig).__name__}")
-        data = [display_trace(t.to_plotly_json()) for t in fig.data]
+        data = _typed([display_trace(t.to_plotly_json()) for t in fig.data])
         # the layout without its template (copied once per template, not per figure)
         props = fig.layout._props
         layout = {k: copy.deepcopy(v) for k, v in props.items() if k != "template"}
         key = _template_key(props.get("template"), templates, seen)
+        drawn.append((title, f"{fig.layout.height or 450}px", data, layout, key))
+    shared = _share_arrays([d for _, _, d, _, _ in drawn])
+    for title, height, data, layout, key in drawn:
         div_id = str(uuid.uuid4())
-        height = f"{fig.layout.height or 450}px"
         div = (
             f'<div style="height:{height}; width:100%;"><div id="{div_id}" '
             'class="plotly-graph-div" style="height:100%; width:100%;"></div></div>'
-            f'<script type="text/javascript">damperlabDraw("{div_id}", {_json(data)}, '
-            f'{_json(layout, typed=False)}, "{key}", {config});</script>'
+            f'<script type="text/javascript">damperlabDraw("{div_id}", '
+            f'{_json(data, typed=False)}, {_json(layout, typed=False)}, "{key}", '
+            f"{config});</script>"
         )
         head = f"<{heading}>{html.escape(str(title))}</{heading}>" if title else ""
         parts.append(f'<section class="figure">{head}{div}</section>')
-    if templates:
+    head_js = list(templates.values()) + [
+        f"window.damperlabArrays[{k!r}] = {_json(spec, typed=False)};" for k, spec in shared.items()
+    ]
+    if head_js:
         parts.insert(
             2 if include_plotlyjs else 1,
-            '<script type="text/javascript">' + "\n".join(templates.values()) + "</script>",
+            '<script type="text/javascript">' + "\n".join(head_js) + "</script>",
         )
     return "\n".join(parts)
+
+
+def _share_arrays(figures: list[list[dict[str, Any]]]) -> dict[str, dict[str, str]]:
+    """Typed arrays written more than once in a fragment (e.g. one response's grid under
+    its lower and its upper limit line), of at least :data:`SHARE_MIN_CHARS` base64
+    characters: each written once as ``window.damperlabArrays[key]`` and referred to as
+    ``{"damperlabArray": key}`` (in place); the page's draw function puts them back before
+    plotly.js sees the data. Returns ``{key: typed-array spec}``."""
+    specs: list[tuple[dict, str, dict]] = []  # (parent, key in parent, spec)
+
+    def walk(obj: Any) -> None:
+        items = obj.items() if isinstance(obj, dict) else enumerate(obj)
+        for k, v in items:
+            if isinstance(v, dict) and len(v.get("bdata", "")) >= SHARE_MIN_CHARS:
+                specs.append((obj, k, v))
+            elif isinstance(v, dict | list):
+                walk(v)
+
+    walk(figures)
+    count: dict[tuple, int] = {}
+    for _, _, spec in specs:
+        sig = (spec["bdata"], spec["dtype"], spec.get("shape"))
+        count[sig] = count.get(sig, 0) + 1
+    shared: dict[str, dict[str, str]] = {}
+    for parent, k, spec in specs:
+        sig = (spec["bdata"], spec["dtype"], spec.get("shape"))
+        if count[sig] < 2:
+            continue
+        key = hashlib.sha256("|".join(map(str, sig)).encode()).hexdigest()[:12]
+        shared.setdefault(key, spec)
+        parent[k] = {"damperlabArray": key}
+    return shared
 
 
 def write_images(
