@@ -281,7 +281,8 @@ def _nlp_tables(a, search: dict[str, Any]) -> dict[str, pd.DataFrame]:
 
 
 def write_tables(tables: dict[str, pd.DataFrame], out: Path) -> dict[str, Any]:
-    """``tables/<name>.csv`` for each table and ``tables.xlsx`` with one sheet each."""
+    """``tables/<name>.csv`` for each table and ``tables.xlsx`` with one sheet each
+    (:mod:`engine.xlsx`: the sheets ``DataFrame.to_excel`` writes, without openpyxl)."""
     from engine.io import write_bytes_atomic, write_text_atomic
 
     folder = out / "tables"
@@ -291,19 +292,10 @@ def write_tables(tables: dict[str, pd.DataFrame], out: Path) -> dict[str, Any]:
         p = folder / f"{_slug(name)}.csv"
         write_text_atomic(p, df.to_csv(index=False, float_format="%.10g"))
         csvs.append(p)
-    import io
+    from engine.xlsx import workbook_bytes
 
-    buf = io.BytesIO()
-    used: set[str] = set()
-    with pd.ExcelWriter(buf, engine="openpyxl") as xw:
-        for name, df in tables.items():
-            sheet = re.sub(r"[\[\]:*?/\\]", "_", name)[:31]
-            while sheet in used:
-                sheet = sheet[:28] + f"_{len(used)}"
-            used.add(sheet)
-            df.to_excel(xw, sheet_name=sheet, index=False)
     xlsx = out / "tables.xlsx"
-    write_bytes_atomic(xlsx, buf.getvalue())
+    write_bytes_atomic(xlsx, workbook_bytes(tables))  # the cells pandas + openpyxl write
     return {"csv": csvs, "xlsx": xlsx}
 
 
@@ -616,6 +608,7 @@ def _nlp_figures(a, search: dict[str, Any]) -> list[tuple[str, str, Any]]:
 def _comparison_figures(a) -> list[tuple[str, str, Any]]:
     from engine import figures as F
     from engine.physics.valves import disc_characteristic
+    from engine.valve_curve import curve_flow
 
     out = []
     base, conf = a.baseline, a.confirmation
@@ -639,7 +632,7 @@ def _comparison_figures(a) -> list[tuple[str, str, Any]]:
                 continue
             ch = disc_characteristic(node)
             dp = np.linspace(0, max(node.P2 * 1.6, node.P2 + 2.0), 200)
-            curves[label] = (dp, ch.flow(dp))
+            curves[label] = (dp, curve_flow(ch, dp))  # numpy: no numba load
             knots[label] = {"Q1": (node.Q1, node.P1), "Q2/P2": (node.Q2, node.P2)}
         if curves:
             out.append(
@@ -1145,6 +1138,20 @@ def write_pdf(html_path: Path, pdf_path: Path, *, timeout_s: float = 120.0) -> s
     return None
 
 
+#: ``engine.study.search.SEARCH_JSON`` (tests/test_report_search_file.py)
+SEARCH_FILE = "search.json"
+
+
+def _search_outcomes(out: Path) -> dict[str, Any]:
+    """``search.json`` of the folder (:func:`engine.study.search.load_outcomes`); the
+    search module (the executors, the pipeline) is imported only when the file exists."""
+    if not (out / SEARCH_FILE).is_file():
+        return {}
+    from engine.study.search import load_outcomes
+
+    return load_outcomes(out)
+
+
 def write_report(a, out_dir: str | Path, *, images: bool = False) -> dict[str, Any]:
     """Write ``report.html``, ``tables/*.csv``, ``tables.xlsx`` (and with ``images``
     ``figures/*.png`` and ``report.pdf`` where Chromium exists) into ``out_dir``.
@@ -1153,11 +1160,10 @@ def write_report(a, out_dir: str | Path, *, images: bool = False) -> dict[str, A
     "skipped": {what: reason}}``.
     """
     from engine.io import write_text_atomic
-    from engine.study.search import load_outcomes
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    search = load_outcomes(out)
+    search = _search_outcomes(out)
     tables = report_tables(a, search)
     morris = _morris_tables(out) if a.screening is not None else {}
     tables.update(morris)

@@ -51,7 +51,7 @@ _axis = dict(
     zeroline=False,
     title_standoff=8,
 )
-TEMPLATE = go.layout.Template(pio.templates["plotly_white"])
+TEMPLATE = go.layout.Template(pio.templates["plotly_white"], _validate=False)  # plotly's own, valid
 TEMPLATE.layout.update(
     font=dict(family=FONT_FAMILY, size=13, color="#222"),
     title=dict(font=dict(size=16), x=0.0, xanchor="left", xref="paper"),
@@ -62,7 +62,10 @@ TEMPLATE.layout.update(
     margin=dict(l=70, r=30, t=70, b=60),
     hoverlabel=dict(font=dict(family=FONT_FAMILY)),
 )
-pio.templates["damperlab"] = TEMPLATE
+try:  # registered as it is: TemplatesConfig.__setitem__ would validate a copy (0.1-0.2 s)
+    pio.templates._templates["damperlab"] = TEMPLATE
+except AttributeError:  # a plotly without that store
+    pio.templates["damperlab"] = TEMPLATE
 #: every figure made after this import starts with the damperlab template: plotly sets a
 #: default template without validating it (0.4 ms a figure), while ``template=`` in
 #: ``update_layout`` rebuilds and validates the whole template (13 ms a figure)
@@ -294,21 +297,30 @@ def band_legend(zmin: float, zmax: float, levels: Sequence[float], digits: int =
     return {"colorscale": scale, "cmin": lo, "cmax": hi, "labels": labels, "colors": colors}
 
 
-def add_band_legend(fig, bands: Mapping[str, Any], title: str = "") -> None:
-    """Legend entries (filled squares) of the bands of :func:`band_legend`, low to high."""
+def band_legend_traces(bands: Mapping[str, Any], title: str = "") -> list[dict[str, Any]]:
+    """Legend entries (filled squares, trace dicts) of the bands of :func:`band_legend`,
+    low to high."""
+    out = []
     for label, color in zip(bands["labels"], bands["colors"], strict=True):
-        fig.add_trace(
-            go.Scatter(
-                x=[None],
-                y=[None],
-                mode="markers",
-                marker=dict(symbol="square", size=13, color=color, line=dict(width=0.5)),
-                name=label,
-                legendgroup="bands",
-                legendgrouptitle_text=title or None,
-                hoverinfo="skip",
-            )
+        trace = dict(
+            type="scatter",
+            x=[None],
+            y=[None],
+            mode="markers",
+            marker=dict(symbol="square", size=13, color=color, line=dict(width=0.5)),
+            name=label,
+            legendgroup="bands",
+            hoverinfo="skip",
         )
+        if title:
+            trace["legendgrouptitle"] = dict(text=title)
+        out.append(trace)
+    return out
+
+
+def add_band_legend(fig, bands: Mapping[str, Any], title: str = "") -> None:
+    """Add the legend entries of :func:`band_legend_traces` to ``fig``."""
+    fig.add_traces(band_legend_traces(bands, title))
 
 
 def nice_levels(zmin: float, zmax: float, n: int = 12) -> dict[str, Any]:

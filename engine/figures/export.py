@@ -13,6 +13,7 @@ range, and the template written once per fragment instead of once per figure.
 from __future__ import annotations
 
 import base64
+import copy
 import gzip
 import hashlib
 import html
@@ -39,6 +40,9 @@ DISPLAY_POINTS = 2000
 #: float arrays are written as float32 when that moves no value by more than this fraction
 #: of the array's range (a tenth of a pixel on a 1000-pixel axis)
 FLOAT32_RTOL = 1e-4
+#: a typed array written more than once in a fragment is written once when it has at
+#: least this many base64 characters (smaller ones cost less than their reference)
+SHARE_MIN_CHARS = 1024
 
 _LOADER_JS = """
 window.damperlabPlotly = window.damperlabPlotly || (function () {
@@ -63,9 +67,24 @@ window.damperlabPlotly = window.damperlabPlotly || (function () {
 """
 _DRAW_JS = """<script type="text/javascript">
 window.damperlabTemplates = window.damperlabTemplates || {};
+window.damperlabArrays = window.damperlabArrays || {};
+window.damperlabShared = window.damperlabShared || function put(o) {
+  if (o && typeof o === "object") {
+    for (var k in o) {
+      var v = o[k];
+      if (v && typeof v === "object" && v.damperlabArray) {
+        var s = window.damperlabArrays[v.damperlabArray], c = {};
+        for (var j in s) { c[j] = s[j]; }
+        o[k] = c;
+      } else { put(v); }
+    }
+  }
+  return o;
+};
 window.damperlabDraw = window.damperlabDraw || function (id, data, layout, tpl, config) {
   (window.damperlabPlotly || Promise.resolve(window.Plotly)).then(function (P) {
     var el = document.getElementById(id);
+    window.damperlabShared(data);
     if (tpl) { layout.template = window.damperlabTemplates[tpl]; }
     if (P && el) { P.newPlot(el, data, layout, config); }
   });
@@ -180,15 +199,52 @@ def display_trace(trace: dict[str, Any]) -> dict[str, Any]:
     return trace
 
 
+#: plotly.js's typed-array dtypes (``_plotly_utils.utils.plotlyjsShortTypes``)
+_SHORT_TYPES = {
+    "int8": "i1",
+    "uint8": "u1",
+    "int16": "i2",
+    "uint16": "u2",
+    "int32": "i4",
+    "uint32": "u4",
+    "float32": "f4",
+    "float64": "f8",
+}
+
+
+def typed_array_spec(v: np.ndarray) -> Any:
+    """A numeric array as plotly.js's typed-array spec ``{"dtype", "bdata"[, "shape"]}``:
+    what ``_plotly_utils.utils.to_typed_array_spec`` writes (64-bit integers narrowed to
+    the smallest type that holds them, else left as they are), without its per-array
+    dataframe-library dispatch (a third of the HTML's write time)."""
+    v = np.ascontiguousarray(v)
+    if v.dtype.kind in "iu" and v.dtype.itemsize == 8:
+        lo, hi = v.min(), v.max()
+        for t in (
+            ("int8", "int16", "int32") if v.dtype.kind == "i" else ("uint8", "uint16", "uint32")
+        ):
+            info = np.iinfo(t)
+            if lo >= info.min and hi <= info.max:
+                v = v.astype(t)
+                break
+        else:
+            return v
+    short = _SHORT_TYPES.get(str(v.dtype))
+    if short is None:
+        return v
+    spec = {"dtype": short, "bdata": base64.b64encode(v).decode("ascii")}
+    if v.ndim > 1:
+        spec["shape"] = str(v.shape)[1:-1]
+    return spec
+
+
 def _typed(obj: Any) -> Any:
     """numpy arrays in a plotly dict as plotly.js typed-array specs (base64), in place."""
-    from _plotly_utils.utils import to_typed_array_spec
-
     if isinstance(obj, dict):
         for k, v in obj.items():
             if isinstance(v, np.ndarray):
                 if k not in ("range",) and v.dtype.kind in "iuf" and v.size:
-                    obj[k] = to_typed_array_spec(v)
+                    obj[k] = typed_array_spec(v)
             elif isinstance(v, dict | list):
                 _typed(v)
     elif isinstance(obj, list):
@@ -205,6 +261,23 @@ def _json(obj: Any, *, typed: bool = True) -> str:
 
     text = json.dumps(_typed(obj) if typed else obj, cls=PlotlyJSONEncoder, separators=(",", ":"))
     return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def _template_key(tpl: dict | None, templates: dict[str, str], seen: list) -> str:
+    """The key of a figure's template in the fragment's ``templates`` (its JSON's sha256,
+    added there on first sight; ``""`` for none). ``seen`` holds the templates met so far
+    with their keys: an equal template (the figures' usual case) is found without writing
+    its JSON again."""
+    if not tpl:
+        return ""
+    for known, key in seen:
+        if known is tpl or known == tpl:
+            return key
+    text = _json(copy.deepcopy(tpl), typed=False)
+    key = hashlib.sha256(text.encode()).hexdigest()[:12]
+    templates.setdefault(key, f"window.damperlabTemplates[{key!r}] = {text};")
+    seen.append((tpl, key))
+    return key
 
 
 def figures_to_html(
@@ -238,7 +311,9 @@ def figures_to_html(
     parts = [plotlyjs_script()] if include_plotlyjs else []
     parts.append(_DRAW_JS)
     templates: dict[str, str] = {}
+    seen: list[tuple[dict, str]] = []
     config = _json(dict(HTML_CONFIG), typed=False)
+    drawn = []
     for k, item in enumerate(figs):
         try:
             title, fig = item
@@ -246,31 +321,65 @@ def figures_to_html(
             raise InputError(f"figs[{k}]: expected a (title, Figure) pair") from exc
         if not isinstance(fig, go.Figure):
             raise InputError(f"figs[{k}]: expected a plotly Figure, got {type(fig).__name__}")
-        data = [display_trace(t.to_plotly_json()) for t in fig.data]
-        layout = fig.layout.to_plotly_json()
-        tpl = layout.pop("template", None)
-        key = ""
-        if tpl:
-            text = _json(tpl, typed=False)
-            key = hashlib.sha256(text.encode()).hexdigest()[:12]
-            if key not in templates:
-                templates[key] = f"window.damperlabTemplates[{key!r}] = {text};"
+        data = _typed([display_trace(t.to_plotly_json()) for t in fig.data])
+        # the layout without its template (copied once per template, not per figure)
+        props = fig.layout._props
+        layout = {k: copy.deepcopy(v) for k, v in props.items() if k != "template"}
+        key = _template_key(props.get("template"), templates, seen)
+        drawn.append((title, f"{fig.layout.height or 450}px", data, layout, key))
+    shared = _share_arrays([d for _, _, d, _, _ in drawn])
+    for title, height, data, layout, key in drawn:
         div_id = str(uuid.uuid4())
-        height = f"{fig.layout.height or 450}px"
         div = (
             f'<div style="height:{height}; width:100%;"><div id="{div_id}" '
             'class="plotly-graph-div" style="height:100%; width:100%;"></div></div>'
-            f'<script type="text/javascript">damperlabDraw("{div_id}", {_json(data)}, '
-            f'{_json(layout, typed=False)}, "{key}", {config});</script>'
+            f'<script type="text/javascript">damperlabDraw("{div_id}", '
+            f'{_json(data, typed=False)}, {_json(layout, typed=False)}, "{key}", '
+            f"{config});</script>"
         )
         head = f"<{heading}>{html.escape(str(title))}</{heading}>" if title else ""
         parts.append(f'<section class="figure">{head}{div}</section>')
-    if templates:
+    head_js = list(templates.values()) + [
+        f"window.damperlabArrays[{k!r}] = {_json(spec, typed=False)};" for k, spec in shared.items()
+    ]
+    if head_js:
         parts.insert(
             2 if include_plotlyjs else 1,
-            '<script type="text/javascript">' + "\n".join(templates.values()) + "</script>",
+            '<script type="text/javascript">' + "\n".join(head_js) + "</script>",
         )
     return "\n".join(parts)
+
+
+def _share_arrays(figures: list[list[dict[str, Any]]]) -> dict[str, dict[str, str]]:
+    """Typed arrays written more than once in a fragment (e.g. one response's grid under
+    its lower and its upper limit line), of at least :data:`SHARE_MIN_CHARS` base64
+    characters: each written once as ``window.damperlabArrays[key]`` and referred to as
+    ``{"damperlabArray": key}`` (in place); the page's draw function puts them back before
+    plotly.js sees the data. Returns ``{key: typed-array spec}``."""
+    specs: list[tuple[dict, str, dict]] = []  # (parent, key in parent, spec)
+
+    def walk(obj: Any) -> None:
+        items = obj.items() if isinstance(obj, dict) else enumerate(obj)
+        for k, v in items:
+            if isinstance(v, dict) and len(v.get("bdata", "")) >= SHARE_MIN_CHARS:
+                specs.append((obj, k, v))
+            elif isinstance(v, dict | list):
+                walk(v)
+
+    walk(figures)
+    count: dict[tuple, int] = {}
+    for _, _, spec in specs:
+        sig = (spec["bdata"], spec["dtype"], spec.get("shape"))
+        count[sig] = count.get(sig, 0) + 1
+    shared: dict[str, dict[str, str]] = {}
+    for parent, k, spec in specs:
+        sig = (spec["bdata"], spec["dtype"], spec.get("shape"))
+        if count[sig] < 2:
+            continue
+        key = hashlib.sha256("|".join(map(str, sig)).encode()).hexdigest()[:12]
+        shared.setdefault(key, spec)
+        parent[k] = {"damperlabArray": key}
+    return shared
 
 
 def write_images(
