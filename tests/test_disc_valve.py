@@ -40,7 +40,8 @@ class Valve:
         conn = L.DISC_CONN[self.j]
         self.static = self._row(conn)
         self.bleed = self._row(L.ROW_BLEED0 + conn)
-        self.opening = self._row(L.ROW_OPENING0 + self.j)
+        r = L.ROW_OPENING0 + self.j
+        self.opening_args = (self.model.tables, r, self.model.n_knots[r])
         self.p2 = self.block[L.D_F] / self.block[L.D_A]
 
     def _row(self, r):
@@ -53,9 +54,9 @@ class Valve:
 
     def q(self, dp, x):
         """Flow [m^3/s] through bleed and opening at pressure drop ``dp``, lift ``x``."""
-        b, o = self.bleed, self.opening
+        b = self.bleed
         bleed = self.sign * table_eval(self.sign * dp, b[0], b[1], b[2], b[0].size)[0]
-        return bleed + opening_flow(x, dp, o[0], o[1], o[2], o[0].size)
+        return bleed + opening_flow(x, dp, *self.opening_args)
 
     def accel(self, dp, x, v):
         return disc_accel(dp, x, v, self.model.P, self.base)
@@ -150,9 +151,8 @@ def test_reversal_closing_delay_and_backflow_against_the_hand_estimate():
         )
 
     t_c = brentq(x_hand, 0.0, math.pi / wd)
-    o = v.opening
     grid = np.linspace(0, t_c, 4001)
-    q_back = [opening_flow(x_hand(t), dp1, o[0], o[1], o[2], o[0].size) for t in grid]
+    q_back = [opening_flow(x_hand(t), dp1, *v.opening_args) for t in grid]
     backflow_hand = -np.trapezoid(q_back, grid)
 
     def f(t, s):

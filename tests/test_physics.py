@@ -16,11 +16,15 @@ from engine.physics.coupled import rhs_array
 from engine.physics.fluid import bulk_modulus, density, emulsion_constants, pressure_from_volume
 from engine.physics.model import compile_model
 from engine.physics.valves import (
+    MAX_BUCKETS,
     Characteristic,
+    _pchip_table,
     connection_table,
     disc_characteristic,
+    pack_tables,
     read_characteristic_csv,
     table_eval,
+    table_flow,
 )
 
 N2 = 0.028013
@@ -91,6 +95,32 @@ def test_connection_table_monotone_with_finite_slope_at_zero(p1, dp, q1, dq, g):
     assert np.all(np.diff(q) >= -1e-18)
     slope0 = table_eval(0.0, tab[0], tab[1], tab[2], tab.shape[1])[1]
     assert 0 < slope0 < np.inf
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    gaps=st.lists(st.floats(1e-4, 10.0), min_size=1, max_size=60),
+    rises=st.lists(st.floats(1e-3, 5.0), min_size=60, max_size=60),
+    start=st.floats(-50.0, 0.0),
+    u=st.lists(st.floats(-0.2, 1.2), min_size=50, max_size=50),
+)
+def test_packed_table_is_the_hermite_curve(gaps, rises, start, u):
+    """The hot loop's lookup (bucket index, power-form cubics) gives the reference curve
+    of ``table_eval`` to rounding: inside, on every knot, beyond the ends, and on knots
+    far denser than the bucket index (gaps 1e-4 to 10: up to 1e5 times the finest)."""
+    x = start + np.concatenate([[0.0], np.cumsum(gaps)])
+    y = np.concatenate([[0.0], np.cumsum(rises[: len(gaps)])])
+    tab = _pchip_table(x, y)
+    other = _pchip_table(np.array([0.0, 1.0, 3.0]), np.array([0.0, 2.0, 3.0]))
+    packed, n = pack_tables([other, tab])
+    span = x[-1] - x[0]
+    points = np.concatenate([x, x[0] + span * np.asarray(u), np.nextafter(x, np.inf)])
+    scale = np.max(np.abs(y))
+    for xi in points:
+        want = table_eval(xi, tab[0], tab[1], tab[2], tab.shape[1])[0]
+        got = table_flow(xi, packed, 1, n[1])
+        assert abs(got - want) <= 1e-12 * scale * (1.0 + abs(xi - x[0]) / span), (xi, got, want)
+    assert 4 <= packed[1, 5, 1] + 1 <= MAX_BUCKETS  # the number of buckets
 
 
 def test_valve_csv_table(tmp_path):

@@ -41,11 +41,24 @@ numba.config.CACHE_DIR = str(_CACHE)
 
 
 def jit(func):
-    """Compile ``func`` in nopython mode, cached on disk, releasing the GIL."""
-    return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")(func)
+    """Compile ``func`` in nopython mode, cached on disk, releasing the GIL, without numba's
+    reference counting (``_nrt=False``): for functions that allocate no array.
+
+    With reference counting on, numba increments and decrements the count of array
+    arguments (atomic operations, calls into its runtime) around any loop or call it
+    cannot prove harmless; in the right-hand side that cost about 40 ns of 125 ns
+    (measured, ``docs/solver.md``). A function compiled so cannot create arrays.
+    """
+    return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy",
+                      _nrt=False)(func)  # fmt: skip
 
 
 def jit_inline(func):
     """As :func:`jit`, and inlined into its callers by numba (no call in the hot loop)."""
     return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy",
-                      inline="always")(func)  # fmt: skip
+                      _nrt=False, inline="always")(func)  # fmt: skip
+
+
+def jit_alloc(func):
+    """As :func:`jit` with numba's reference counting: for functions that create arrays."""
+    return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")(func)

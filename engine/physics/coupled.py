@@ -41,7 +41,7 @@ import math
 
 import numpy as np
 
-from engine.physics._jit import jit
+from engine.physics._jit import jit, jit_alloc
 from engine.physics.extended import rhs_ext
 from engine.physics.fluid import density, pressure_from_volume
 from engine.physics.layout import (
@@ -129,7 +129,7 @@ from engine.physics.layout import (
     Z_INT,
 )  # fmt: skip
 from engine.physics.parts import command_at, sqrt_reg
-from engine.physics.valves import table_eval
+from engine.physics.valves import table_flow
 
 
 @jit
@@ -164,12 +164,9 @@ def rhs(t, y, P, tab, ntab, cx, cv, cdt, dy, aux):
     rho_com = density(p_com, a, bb, c)
     rho_res = density(p_res, a, bb, c)
 
-    q_pis, _ = table_eval(p_reb - p_com, tab[CONN_PISTON, 0], tab[CONN_PISTON, 1],
-                          tab[CONN_PISTON, 2], ntab[CONN_PISTON])  # fmt: skip
-    q_bas, _ = table_eval(p_com - p_res, tab[CONN_BASE, 0], tab[CONN_BASE, 1],
-                          tab[CONN_BASE, 2], ntab[CONN_BASE])  # fmt: skip
-    q_gui, _ = table_eval(p_reb - p_res, tab[CONN_GUIDE, 0], tab[CONN_GUIDE, 1],
-                          tab[CONN_GUIDE, 2], ntab[CONN_GUIDE])  # fmt: skip
+    q_pis = table_flow(p_reb - p_com, tab, CONN_PISTON, ntab[CONN_PISTON])
+    q_bas = table_flow(p_com - p_res, tab, CONN_BASE, ntab[CONN_BASE])
+    q_gui = table_flow(p_reb - p_res, tab, CONN_GUIDE, ntab[CONN_GUIDE])
     md_pis = q_pis * (rho_reb if q_pis > 0.0 else rho_com)
     md_bas = q_bas * (rho_com if q_bas > 0.0 else rho_res)
     md_gui = q_gui * (rho_reb if q_gui > 0.0 else rho_res)
@@ -274,7 +271,7 @@ def evaluate(t, y, P, tab, ntab, cx, cv, cdt, dy, aux) -> None:
     (rhs_ext if P[I_EXT] > 0.5 else rhs)(t, y, P, tab, ntab, cx, cv, cdt, dy, aux)
 
 
-@jit
+@jit_alloc
 def _rhs_array_static(t, y, P, tab, ntab, cx, cv, cdt):
     dy = np.empty(y.shape[0])
     aux = np.empty(N_AUX)
@@ -282,7 +279,7 @@ def _rhs_array_static(t, y, P, tab, ntab, cx, cv, cdt):
     return dy
 
 
-@jit
+@jit_alloc
 def _rhs_array_ext(t, y, P, tab, ntab, cx, cv, cdt):
     dy = np.empty(y.shape[0])
     aux = np.empty(N_AUX_EXT)

@@ -40,7 +40,7 @@ from engine.params import DiscValve
 from engine.physics import layout as L
 from engine.physics._jit import jit_inline
 from engine.physics.parts import sqrt_reg
-from engine.physics.valves import BAR, table_eval
+from engine.physics.valves import BAR, table_eval, table_flow
 
 #: regularization of the opening's square root [Pa] (laminar below about this drop)
 DP_REG_OPENING = 0.1 * BAR
@@ -66,11 +66,12 @@ def disc_accel(dp, x, v, P, base):
 
 
 @jit_inline
-def opening_flow(x, dp, kx, ky, kd, n):
-    """Flow [m^3/s] through the opening at lift ``x`` [m], pressure drop ``dp`` [Pa]."""
+def opening_flow(x, dp, tab, r, n):
+    """Flow [m^3/s] through the opening at lift ``x`` [m], pressure drop ``dp`` [Pa];
+    the opening's area function is row ``r`` (``n`` knots) of the packed ``tab``."""
     if x <= 0.0:
         return 0.0
-    alpha, _ = table_eval(x, kx, ky, kd, n)
+    alpha = table_flow(x, tab, r, n)
     if alpha <= 0.0:
         return 0.0
     return alpha * sqrt_reg(dp, DP_REG_OPENING)

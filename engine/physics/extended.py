@@ -26,7 +26,7 @@ from engine.physics.disc import disc_accel, opening_flow
 from engine.physics.fluid import density, pressure_from_volume
 from engine.physics.gas import cushion_exchange, exchange
 from engine.physics.parts import command_at, tester
-from engine.physics.valves import table_eval
+from engine.physics.valves import table_flow
 
 
 @jit
@@ -91,12 +91,9 @@ def rhs_ext(t, y, P, tab, ntab, cx, cv, cdt, dy, aux):
     dp_bas = p_com - p_res
     dp_gui = p_reb - p_res
     r = L.ROW_BLEED0
-    q_pis, _ = table_eval(dp_pis, tab[r + L.CONN_PISTON, 0], tab[r + L.CONN_PISTON, 1],
-                          tab[r + L.CONN_PISTON, 2], ntab[r + L.CONN_PISTON])  # fmt: skip
-    q_bas, _ = table_eval(dp_bas, tab[r + L.CONN_BASE, 0], tab[r + L.CONN_BASE, 1],
-                          tab[r + L.CONN_BASE, 2], ntab[r + L.CONN_BASE])  # fmt: skip
-    q_gui, _ = table_eval(dp_gui, tab[L.CONN_GUIDE, 0], tab[L.CONN_GUIDE, 1],
-                          tab[L.CONN_GUIDE, 2], ntab[L.CONN_GUIDE])  # fmt: skip
+    q_pis = table_flow(dp_pis, tab, r + L.CONN_PISTON, ntab[r + L.CONN_PISTON])
+    q_bas = table_flow(dp_bas, tab, r + L.CONN_BASE, ntab[r + L.CONN_BASE])
+    q_gui = table_flow(dp_gui, tab, L.CONN_GUIDE, ntab[L.CONN_GUIDE])
     for j in range(L.N_DISC):
         base = L.I_DISC0 + j * L.DISC_STRIDE
         ix = L.X_DISC0 + 2 * j
@@ -109,7 +106,7 @@ def rhs_ext(t, y, P, tab, ntab, cx, cv, cdt, dy, aux):
             dy[ix] = v
             dy[ix + 1] = disc_accel(dp, x, v, P, base)
             row = L.ROW_OPENING0 + j
-            q = sign * opening_flow(x, dp, tab[row, 0], tab[row, 1], tab[row, 2], ntab[row])
+            q = sign * opening_flow(x, dp, tab, row, ntab[row])
             if on_piston:
                 q_pis += q
             else:

@@ -23,6 +23,7 @@ from engine.physics.valves import (
     Characteristic,
     connection_table,
     disc_characteristic,
+    pack_tables,
 )
 
 MM = 1e-3
@@ -36,7 +37,9 @@ class CompiledModel:
     """Flat arrays of one parameter set: ``P`` (SI), valve tables, initial state."""
 
     P: np.ndarray
-    tables: np.ndarray  # (N_CONN, 3, K): knots [Pa], flows [m^3/s], slopes [m^3/(s Pa)]
+    #: (rows, 6, width), see :func:`engine.physics.valves.pack_tables`: knots [Pa], flows
+    #: [m^3/s], slopes [m^3/(s Pa)], the segments' cubic coefficients, the bucket index
+    tables: np.ndarray
     n_knots: np.ndarray  # (N_CONN,) number of knots used in each row
     y0: np.ndarray
     valves: dict[str, Characteristic]
@@ -112,17 +115,6 @@ class CompiledModel:
         return self.chi * fluid + self.cushion_gas
 
 
-def _pack_tables(rows: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    k = max(r.shape[1] for r in rows)
-    tables = np.zeros((len(rows), 3, k))
-    n = np.zeros(len(rows), dtype=np.int64)
-    for i, r in enumerate(rows):
-        tables[i, :, : r.shape[1]] = r
-        tables[i, :, r.shape[1] :] = r[:, -1:]  # padding never read (n bounds the search)
-        n[i] = r.shape[1]
-    return tables, n
-
-
 def compile_model(params: Params) -> CompiledModel:
     """SI arrays and the static initial state of ``params``."""
     fl, dm, vv = params.fluid, params.damper, params.valves
@@ -151,7 +143,7 @@ def compile_model(params: Params) -> CompiledModel:
     g = vv.rod_guide.conductance
     guide = Characteristic(np.array([0.0, 1.0, 2.0]), np.array([0.0, g, 2.0 * g]), "rod_guide")
     valves["rod_guide"] = guide
-    tables, n_knots = _pack_tables(
+    tables, n_knots = pack_tables(
         [
             connection_table(valves["piston_rebound"], valves["piston_intake"]),
             connection_table(valves["base_compression"], valves["base_intake"]),
@@ -219,7 +211,7 @@ def _extend(model: CompiledModel, params: Params, p_gas: float, rtm: float) -> C
     y0[: L.N_STATE] = model.y0
 
     # dynamic discs: parameters, rest lift, bleed and opening tables
-    static_rows = [model.tables[i, :, : model.n_knots[i]] for i in range(L.N_CONN)]
+    static_rows = [model.tables[i, :3, : model.n_knots[i]] for i in range(L.N_CONN)]
     blocks: dict[int, np.ndarray] = {}
     for j, name in enumerate(L.DISC_VALVES):
         valve = getattr(params.valves, name)
@@ -244,7 +236,7 @@ def _extend(model: CompiledModel, params: Params, p_gas: float, rtm: float) -> C
                                           L.DISC_SIGN[j]))  # fmt: skip
         else:
             openings.append(np.array([[0.0, 1.0], [0.0, 0.0], [0.0, 0.0]]))
-    tables, n_knots = _pack_tables([*static_rows, *bleeds, *openings])
+    tables, n_knots = pack_tables([*static_rows, *bleeds, *openings])
 
     # Zener top mount from its datasheet figures
     rig = params.rig

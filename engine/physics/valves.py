@@ -11,11 +11,18 @@ Interpolation: monotone piecewise cubic Hermite (PCHIP, Fritsch–Carlson, the
 derivatives from :class:`scipy.interpolate.PchipInterpolator`), linear beyond the end
 knots with the end derivatives. The curve is monotone, C1 and has a finite slope at
 zero pressure drop, so the chamber equations stay finite.
+
+The right-hand side reads the curves from one packed array (:func:`pack_tables`): per
+row the knots, values and slopes, each segment's cubic in power form (no division at
+run time) and a uniform bucket index that finds the segment of a pressure drop in
+constant time (:func:`table_flow`). A binary search over the knots cost about 15 ns per
+curve in the hot loop, mostly mispredicted branches (measured, ``docs/solver.md``).
 """
 
 from __future__ import annotations
 
 import csv
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +31,7 @@ from scipy.interpolate import PchipInterpolator
 
 from engine.errors import ParameterError
 from engine.params import DiscValve
-from engine.physics._jit import jit
+from engine.physics._jit import jit, jit_inline
 
 BAR = 1e5  # Pa
 LPM = 1e-3 / 60.0  # m^3/s per l/min
@@ -119,9 +126,72 @@ def connection_table(forward: Characteristic, reverse: Characteristic | None) ->
     return _pchip_table(x, y)
 
 
+#: rows of a packed table (:func:`pack_tables`): knots, values, slopes, the quadratic and
+#: cubic coefficients of each segment (power form in ``x - knot``), the bucket index
+T_X, T_Q, T_D, T_C2, T_C3, T_IDX = range(6)
+#: bucket index header: buckets per unit of x, the last bucket; the buckets follow
+IDX_SCALE, IDX_LAST, IDX0 = 0, 1, 2
+#: at most this many buckets per row (denser knots take a few more comparisons)
+MAX_BUCKETS = 1024
+
+
+def _bucket_index(x: np.ndarray) -> np.ndarray:
+    """``[scale, last, seg_0, ...]``: bucket ``b`` covers ``[x0 + b/scale, x0 + (b+1)/scale)``
+    and holds the segment of its left edge (knots as in ``x``, increasing)."""
+    span = x[-1] - x[0]
+    gap = np.min(np.diff(x))
+    m = int(min(MAX_BUCKETS, max(4, math.ceil(span / gap) + 1)))
+    edges = x[0] + span * np.arange(m) / m
+    seg = np.clip(np.searchsorted(x, edges, side="right") - 1, 0, x.size - 2)
+    return np.concatenate([[m / span, m - 1], seg.astype(float)])
+
+
+def pack_tables(rows: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The packed array ``(len(rows), 6, width)`` of tables ``(3, n)`` (knots, values,
+    slopes) and the number of knots of each row; see :data:`T_X` for the rows."""
+    rows = [np.asarray(r, dtype=float)[:3] for r in rows]
+    index = [_bucket_index(r[0]) for r in rows]
+    width = max(max(r.shape[1] for r in rows), max(i.size for i in index))
+    tables = np.zeros((len(rows), 6, width))
+    n = np.zeros(len(rows), dtype=np.int64)
+    for i, (r, idx) in enumerate(zip(rows, index, strict=True)):
+        k = r.shape[1]
+        x, y, d = r
+        h = np.diff(x)
+        slope = np.diff(y) / h
+        tables[i, :3, :k] = r
+        tables[i, :3, k:] = r[:, -1:]  # padding never read (n bounds the index)
+        tables[i, T_C2, : k - 1] = (3.0 * slope - 2.0 * d[:-1] - d[1:]) / h
+        tables[i, T_C3, : k - 1] = (d[:-1] + d[1:] - 2.0 * slope) / (h * h)
+        tables[i, T_IDX, : idx.size] = idx
+        n[i] = k
+    return tables, n
+
+
+@jit_inline
+def table_flow(x: float, tab: np.ndarray, r: int, n: int) -> float:
+    """Value at ``x`` of row ``r`` (``n`` knots) of a packed table: the same curve as
+    :func:`table_eval` (to rounding), the segment found by the bucket index."""
+    x0 = tab[r, T_X, 0]
+    if x <= x0:
+        return tab[r, T_Q, 0] + tab[r, T_D, 0] * (x - x0)
+    x1 = tab[r, T_X, n - 1]
+    if x >= x1:
+        return tab[r, T_Q, n - 1] + tab[r, T_D, n - 1] * (x - x1)
+    b = min(int((x - x0) * tab[r, T_IDX, IDX_SCALE]), int(tab[r, T_IDX, IDX_LAST]))
+    k = int(tab[r, T_IDX, IDX0 + b])
+    while k < n - 2 and x >= tab[r, T_X, k + 1]:
+        k += 1
+    while k > 0 and x < tab[r, T_X, k]:
+        k -= 1
+    d = x - tab[r, T_X, k]
+    return tab[r, T_Q, k] + d * (tab[r, T_D, k] + d * (tab[r, T_C2, k] + d * tab[r, T_C3, k]))
+
+
 @jit
 def table_eval(x: float, kx: np.ndarray, ky: np.ndarray, kd: np.ndarray, n: int):
-    """Flow and slope ``(q, dq/dx)`` of a Hermite table at ``x`` (linear beyond the ends)."""
+    """Flow and slope ``(q, dq/dx)`` of a Hermite table at ``x`` (linear beyond the ends);
+    the reference form of the curve (building tables, tests), by binary search."""
     if x <= kx[0]:
         return ky[0] + kd[0] * (x - kx[0]), kd[0]
     if x >= kx[n - 1]:

@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from engine.physics import layout as L
-from engine.physics._jit import jit
+from engine.physics._jit import jit_alloc as jit
 from engine.physics.coupled import evaluate, rhs
 from engine.physics.extended import rhs_ext
 from engine.physics.model import CompiledModel

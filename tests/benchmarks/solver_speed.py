@@ -30,7 +30,7 @@ import numpy as np
 
 from engine.params import default_params
 from engine.physics import layout as L
-from engine.physics._jit import jit
+from engine.physics._jit import jit_alloc
 from engine.physics.coupled import rhs
 from engine.physics.extended import rhs_ext
 from engine.physics.model import compile_model
@@ -44,7 +44,7 @@ ALL_OPTIONS = {
 }
 
 
-@jit
+@jit_alloc
 def _rhs_loop(ys, dt, P, tab, ntab, cx, cv, cdt, ext):
     # the static or the extended right-hand side, as the fast loop calls it
     dy = np.empty(ys.shape[1])
