@@ -30,11 +30,12 @@ import time
 import numpy as np
 
 from engine.physics import layout as L
-from engine.physics._jit import jit_alloc as jit
+from engine.physics._jit import jit
 from engine.physics.coupled import evaluate, rhs
 from engine.physics.extended import rhs_ext
 from engine.physics.model import CompiledModel
 from engine.solver import Solver, Trajectory, guard, output_grid
+from engine.solver.memory import retain_freed_memory
 
 #: default relative tolerance (agreement with the reference: see tests/test_solver_agreement)
 RTOL = 1e-5
@@ -50,27 +51,31 @@ _E = np.array([2.0 / 9.0 - 7.0 / 24.0, 1.0 / 3.0 - 0.25, 4.0 / 9.0 - 1.0 / 3.0, 
 _C = np.array([0.0, 0.5, 0.75])
 #: status of a step that cannot shrink further
 _COLLAPSED = 99
+#: ``0.9 err^(-1/3) > 5`` below this error (0.18^3 = 0.005832, rounded down)
+_ERR_CAP = 0.00583
 
 
 @jit
 def _run_chunk(y, k0, t, h, i0, i1, dt_out, rtol, atol, P, tab, ntab, cx, cv, cdt, y_out,
-               aux_out, counters, init):  # fmt: skip
+               aux_out, counters, init, work, aux):  # fmt: skip
     """Advance ``y`` over output samples ``i0 .. i1-1`` (sample ``i0 - 1`` at time ``t``).
 
     ``k0`` holds f(t, y) on entry (computed here, with sample 0, when ``init``) and on
-    exit. Returns ``(status, index, t, h)``: status 0 ok, the failed
+    exit. ``y_out`` (n_state, n_out) and ``aux_out`` (n_aux, n_out) take the samples, one
+    contiguous row per series; ``work`` (5, n_state) and ``aux`` (n_aux) are scratch (the
+    loop allocates nothing). Returns ``(status, index, t, h)``: status 0 ok, the failed
     :func:`engine.solver.guard.check` of sample ``index``, or ``_COLLAPSED`` when the step
     cannot shrink further (``y`` and ``k0`` then hold the last accepted state).
     ``counters`` accumulates [rhs evaluations, accepted steps, rejected steps].
     """
     n = y.shape[0]
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    tmp = np.empty(n)
-    ynew = np.empty(n)
-    aux = np.empty(aux_out.shape[1])
-    ext = P[L.I_EXT] > 0.5  # the static rhs is inlined at each call; the extended one called
+    n_aux = aux.shape[0]
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    tmp = work[3]
+    ynew = work[4]
+    ext = P[L.I_EXT] > 0.5  # the static or the extended rhs, the same for the whole chunk
     if init:
         if ext:
             rhs_ext(t, y, P, tab, ntab, cx, cv, cdt, k0, aux)
@@ -78,9 +83,9 @@ def _run_chunk(y, k0, t, h, i0, i1, dt_out, rtol, atol, P, tab, ntab, cx, cv, cd
             rhs(t, y, P, tab, ntab, cx, cv, cdt, k0, aux)
         counters[0] += 1
         for m in range(n):
-            y_out[0, m] = y[m]
-        for m in range(aux.shape[0]):
-            aux_out[0, m] = aux[m]
+            y_out[m, 0] = y[m]
+        for m in range(n_aux):
+            aux_out[m, 0] = aux[m]
     for i in range(i0, i1):
         t_target = i * dt_out
         while True:
@@ -120,7 +125,12 @@ def _run_chunk(y, k0, t, h, i0, i1, dt_out, rtol, atol, P, tab, ntab, cx, cv, cd
                 for m in range(n):
                     y[m] = ynew[m]
                     k0[m] = k3[m]
-                fac = 0.9 * max(err, 1e-12) ** (-1.0 / 3.0)
+                # the growth is capped at 5: below this error 0.9 err^(-1/3) exceeds it
+                # (most steps; the power costs more than the rest of the control)
+                if err < _ERR_CAP:
+                    fac = 5.0
+                else:
+                    fac = 0.9 * max(err, 1e-12) ** (-1.0 / 3.0)
                 h_next = hh * min(5.0, max(0.2, fac))
                 h = min(dt_out, max(h_next, h) if last else h_next)
                 if last:
@@ -132,9 +142,9 @@ def _run_chunk(y, k0, t, h, i0, i1, dt_out, rtol, atol, P, tab, ntab, cx, cv, cd
                     return _COLLAPSED, i, t, h
         # sample i: state and the outputs of the last stage, then the physical guard
         for m in range(n):
-            y_out[i, m] = y[m]
-        for m in range(aux.shape[0]):
-            aux_out[i, m] = aux[m]
+            y_out[m, i] = y[m]
+        for m in range(n_aux):
+            aux_out[m, i] = aux[m]
         status = guard.check(y, aux, P)
         if status != 0:
             return status, i, t, h
@@ -191,6 +201,7 @@ class FastSolver(Solver):
                   progress=None, chunk_s: float = 1.0) -> Trajectory:  # fmt: skip
         """Integrate from rest over ``command``; outputs every ``dt_out`` [s]."""
         rtol = self.rtol if rtol is None else rtol
+        retain_freed_memory()
         cx = np.ascontiguousarray(command.x, dtype=float)
         cv = np.ascontiguousarray(command.v, dtype=float)
         cdt = float(command.dt)
@@ -198,15 +209,19 @@ class FastSolver(Solver):
         n_out = t_grid.size
         n_state = model.y0.size
         y = model.y0.copy()
-        y_out = np.empty((n_out, n_state))
-        aux_out = np.empty((n_out, model.n_aux))
+        # one contiguous row per series (the trajectory holds the transposed views)
+        y_out = np.empty((n_state, n_out))
+        aux_out = np.empty((model.n_aux, n_out))
+        work = np.empty((5, n_state))
+        aux = np.empty(model.n_aux)
         atol = model.state_scale() * rtol
         counters = np.zeros(3, dtype=np.int64)
         k0 = np.empty(n_state)
         # a zero-length call compiles (or loads from the cache) outside the timed loop
         c0 = time.perf_counter()
         _run_chunk(y, k0, 0.0, dt_out, 1, 1, dt_out, rtol, atol, model.P, model.tables,
-                   model.n_knots, cx, cv, cdt, y_out, aux_out, counters, False)  # fmt: skip
+                   model.n_knots, cx, cv, cdt, y_out, aux_out, counters, False, work,
+                   aux)  # fmt: skip
         compile_s = time.perf_counter() - c0
         start = time.perf_counter()
         per_chunk = max(1, round(chunk_s / dt_out))
@@ -215,14 +230,14 @@ class FastSolver(Solver):
             i1 = min(n_out, i + per_chunk)
             status, where, t, h = _run_chunk(y, k0, t, h, i, i1, dt_out, rtol, atol, model.P,
                                              model.tables, model.n_knots, cx, cv, cdt, y_out,
-                                             aux_out, counters, i == 1)  # fmt: skip
+                                             aux_out, counters, i == 1, work, aux)  # fmt: skip
             info = {"method": "bs3", "rtol": rtol, "n_steps": int(counters[1]),
                     "n_rejected": int(counters[2])}  # fmt: skip
             if status == _COLLAPSED:
                 status = _heading(model, t, y, k0, t_grid[where], cx, cv, cdt)
             if status != 0:
                 wall = time.perf_counter() - start
-                return Trajectory(t_grid[:where], y_out[:where], aux_out[:where], False,
+                return Trajectory(t_grid[:where], y_out[:, :where].T, aux_out[:, :where].T, False,
                                   guard.message(status, t_grid[where]), int(counters[0]),
                                   wall, compile_s, info)  # fmt: skip
             i = i1
@@ -231,12 +246,12 @@ class FastSolver(Solver):
             if (wall_limit_s is not None and time.perf_counter() - start > wall_limit_s
                     and i < n_out):  # fmt: skip
                 wall = time.perf_counter() - start
-                return Trajectory(t_grid[:i], y_out[:i], aux_out[:i], False,
+                return Trajectory(t_grid[:i], y_out[:, :i].T, aux_out[:, :i].T, False,
                                   f"wall-time limit of {wall_limit_s:g} s exceeded at t = "
                                   f"{t_grid[i - 1]:.3f} s", int(counters[0]), wall, compile_s,
                                   info)  # fmt: skip
         wall = time.perf_counter() - start
-        return Trajectory(t_grid, y_out, aux_out, True, "", int(counters[0]), wall, compile_s,
+        return Trajectory(t_grid, y_out.T, aux_out.T, True, "", int(counters[0]), wall, compile_s,
                           info)  # fmt: skip
 
 
