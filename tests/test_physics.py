@@ -22,6 +22,7 @@ from engine.physics.valves import (
     connection_table,
     disc_characteristic,
     pack_tables,
+    pchip_slopes,
     read_characteristic_csv,
     table_eval,
     table_flow,
@@ -95,6 +96,23 @@ def test_connection_table_monotone_with_finite_slope_at_zero(p1, dp, q1, dq, g):
     assert np.all(np.diff(q) >= -1e-18)
     slope0 = table_eval(0.0, tab[0], tab[1], tab[2], tab.shape[1])[1]
     assert 0 < slope0 < np.inf
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    gaps=st.lists(st.floats(1e-3, 10.0), min_size=1, max_size=40),
+    data=st.data(),
+)
+def test_pchip_slopes_are_scipys_to_the_bit(gaps, data):
+    """The valve tables' slopes without scipy.interpolate: bit for bit the derivative of
+    scipy's PchipInterpolator at the knots, on monotone, wavy and flat pieces."""
+    from scipy.interpolate import PchipInterpolator
+
+    x = np.concatenate([[0.0], np.cumsum(gaps)]) - 1.0
+    values = st.floats(-5.0, 5.0) | st.sampled_from([0.0, 1.0])
+    y = np.array(data.draw(st.lists(values, min_size=x.size, max_size=x.size)))
+    want = PchipInterpolator(x, y).derivative()(x)
+    assert np.array_equal(pchip_slopes(x, y), want)
 
 
 @settings(max_examples=80, deadline=None)

@@ -54,14 +54,20 @@ def command_modules() -> dict[str, object]:
     return {name: import_module(path) for name, path in COMMANDS.items()}
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full parser with every sub-command of :data:`COMMANDS`."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The full parser with every sub-command of :data:`COMMANDS`; with ``only`` (a
+    command), that command's options alone and the others by name, their modules not
+    imported (building every parser imported the study layer and pandas, 0.3-0.9 s)."""
     from engine import __version__
 
     parser = _Parser(prog="damperlab", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"damperlab {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name, module in command_modules().items():
+    for name, path in COMMANDS.items():
+        if only is not None and name != only:
+            sub.add_parser(name)
+            continue
+        module = import_module(path)
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
@@ -70,7 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``damperlab`` console script."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()

@@ -2,14 +2,17 @@
 
 The on-disk cache of numba is keyed by the file of each compiled function only, not by
 the files of the functions it calls. To keep a changed callee from being served stale
-from the cache, the cache folder is named after a fingerprint of the code of all engine
-sources that hold compiled code (``engine/physics`` and ``engine/solver``; comments and
-docstrings do not count): any code edit gives a fresh folder.
-``NUMBA_CACHE_DIR`` set by the user wins.
+from the cache, the cache folder is named after a hash of all engine sources that hold
+compiled code (``engine/physics`` and ``engine/solver``): any edit gives a fresh folder.
+The hash is of the files' bytes, so an edit of a comment or docstring also gives one (a
+rebuild of about 10 s, once); hashing their syntax trees instead, as the stored runs'
+model version does, cost 60 ms of every fresh process. ``NUMBA_CACHE_DIR`` set by the
+user wins.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -17,11 +20,13 @@ _ENGINE = Path(__file__).resolve().parent.parent
 
 
 def _source_hash() -> str:
-    from engine.fingerprint import code_fingerprint
-
-    return code_fingerprint(
-        path for folder in ("physics", "solver") for path in (_ENGINE / folder).glob("*.py")
-    )
+    digest = hashlib.sha256()
+    for path in sorted(
+        p for folder in ("physics", "solver") for p in (_ENGINE / folder).glob("*.py")
+    ):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def cache_dir() -> Path:

@@ -34,13 +34,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from engine.params import DiscValve
 from engine.physics import layout as L
 from engine.physics._jit import jit_inline
 from engine.physics.parts import sqrt_reg
-from engine.physics.valves import BAR, table_eval, table_flow
+from engine.physics.valves import BAR, pchip_slopes, table_eval, table_flow
 
 #: regularization of the opening's square root [Pa] (laminar below about this drop)
 DP_REG_OPENING = 0.1 * BAR
@@ -150,5 +149,5 @@ def opening_table(static: np.ndarray, bleed: np.ndarray, block: np.ndarray, sign
     root = np.array([float(sqrt_reg(pi, DP_REG_OPENING)) for pi in p])
     alpha = q_open / root
     lift = (p - p2) * block[L.D_A] / block[L.D_K]
-    slope = PchipInterpolator(lift, alpha).derivative()(lift)
+    slope = pchip_slopes(lift, alpha)
     return np.vstack([lift, alpha, slope])

@@ -8,7 +8,8 @@ that sit in the same wall (piston: rebound control + intake; base: compression c
 the forward valve for ``dp > 0`` and the mirrored reverse valve for ``dp < 0``.
 
 Interpolation: monotone piecewise cubic Hermite (PCHIP, Fritsch–Carlson, the
-derivatives from :class:`scipy.interpolate.PchipInterpolator`), linear beyond the end
+derivatives of :class:`scipy.interpolate.PchipInterpolator`, computed by
+:func:`pchip_slopes`), linear beyond the end
 knots with the end derivatives. The curve is monotone, C1 and has a finite slope at
 zero pressure drop, so the chamber equations stay finite.
 
@@ -27,7 +28,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from engine.errors import ParameterError
 from engine.params import DiscValve
@@ -105,9 +105,50 @@ def read_characteristic_csv(path: str | Path, label: str = "") -> Characteristic
     return Characteristic(arr[:, 0], arr[:, 1], label)
 
 
+def _pchip_edge(h0, h1, m0, m1):
+    # one-sided three-point estimate of an end slope, shape-preserving (Moler, pchiptx.m)
+    d = ((2.0 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    if np.sign(d) != np.sign(m0):
+        return 0.0
+    if np.sign(m0) != np.sign(m1) and abs(d) > 3.0 * abs(m0):
+        return 3.0 * m0
+    return d
+
+
+def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The slopes at the knots of the monotone PCHIP interpolant of ``(x, y)``
+    (Fritsch & Carlson 1980; Fritsch & Butland's weighted harmonic mean, Moler's ends):
+    the values of ``scipy.interpolate.PchipInterpolator(x, y).derivative()(x)`` to the
+    last bit (the last one as scipy's piecewise polynomial evaluates it at its right end),
+    without importing scipy.interpolate (0.3-0.6 s of a fresh process)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    h = x[1:] - x[:-1]
+    m = (y[1:] - y[:-1]) / h
+    if x.size == 2:
+        return np.array([m[0], m[0]])
+    d = np.zeros_like(y)
+    sm = np.sign(m)
+    flat = (sm[1:] != sm[:-1]) | (m[1:] == 0) | (m[:-1] == 0)
+    w1 = 2 * h[1:] + h[:-1]
+    w2 = h[1:] + 2 * h[:-1]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        whmean = (w1 / m[:-1] + w2 / m[1:]) / (w1 + w2)
+        d[1:-1][~flat] = 1.0 / whmean[~flat]
+    d[0] = _pchip_edge(h[0], h[1], m[0], m[1])
+    d[-1] = _pchip_edge(h[-1], h[-2], m[-1], m[-2])
+    # scipy reads the last slope off the last cubic at its right end, s = h
+    t = (d[-2] + d[-1] - 2 * m[-1]) / h[-1]
+    c0 = t / h[-1]
+    c1 = (m[-1] - d[-2]) / h[-1] - t
+    s = h[-1]
+    d[-1] = d[-2] + (2 * c1) * s + (3 * c0) * (s * s)
+    return d
+
+
 def _pchip_table(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """(3, n) array of knots, values and PCHIP derivatives."""
-    d = PchipInterpolator(x, y).derivative()(x)
+    d = pchip_slopes(x, y)
     d = np.maximum(d, 1e-6 * (y[-1] - y[0]) / (x[-1] - x[0]))  # finite, positive slopes
     return np.vstack([x, y, d])
 
