@@ -2,9 +2,10 @@
 
 Pipeline (:func:`acceleration_psd`): the integrator's samples at ``fs_in`` are
 decimated to ``fs_analysis`` with a Kaiser-window FIR (:func:`resample_to`), the first
-``discard_s`` (start transient, command fade-in) is dropped, and ``scipy.signal.welch``
-gives the one-sided PSD [(m/s^2)^2/Hz], returned for 0..``f_max``. The vibration level
-is :func:`band_peak_db` (the highest PSD bin inside the band, dB re 1 (m/s^2)^2/Hz);
+``discard_s`` (start transient, command fade-in) is dropped, and Welch's method
+(:func:`welch_density`, the estimate of ``scipy.signal.welch``) gives the one-sided
+PSD [(m/s^2)^2/Hz], returned for 0..``f_max``. The vibration level is
+:func:`band_peak_db` (the highest PSD bin inside the band, dB re 1 (m/s^2)^2/Hz);
 :func:`band_rms` integrates the PSD over the band.
 
 Sampling rule. Samples must come from the solver's dense output at ``fs_in >=
@@ -60,6 +61,7 @@ __all__ = [
     "compare_spectra",
     "resample_to",
     "soft_peak_db",
+    "welch_density",
 ]
 
 DB_PER_NEPER_POWER = 10.0 / np.log(10.0)  # 4.343 dB: std of 10 log10(P) per unit rel. std
@@ -209,6 +211,25 @@ def resample_to(
 # ---------------------------------------------------------------------------- PSD
 
 
+def welch_density(
+    y: NDArray[np.float64], win: NDArray[np.float64], fs: float, noverlap: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """One-sided Welch PSD ``(f, psd)`` of ``y`` with window ``win`` (segment length),
+    ``noverlap`` samples of overlap, each segment's mean removed: what
+    ``scipy.signal.welch(y, fs, window=win, noverlap=noverlap, scaling="density")`` gives
+    (to rounding), with every segment transformed in one call (scipy's loop over the
+    segments in Python cost 5 ms of a 50 ms simulation)."""
+    nperseg = win.size
+    step = nperseg - noverlap
+    k = 1 + (y.size - nperseg) // step
+    segs = np.lib.stride_tricks.sliding_window_view(y, nperseg)[::step][:k]
+    spec = np.fft.rfft((segs - segs.mean(axis=1, keepdims=True)) * win, axis=1)
+    p = (spec.real**2 + spec.imag**2).mean(axis=0) / (fs * np.sum(win * win))
+    last = None if nperseg % 2 else -1  # no twin of the Nyquist bin
+    p[1:last] *= 2.0
+    return np.fft.rfftfreq(nperseg, 1.0 / fs), p
+
+
 @dataclass(frozen=True, eq=False)
 class Spectrum:
     """One-sided Welch PSD of the acceleration and the settings that made it.
@@ -352,9 +373,7 @@ def acceleration_psd(
         win = sps.get_window(window, nperseg)
     except (ValueError, TypeError) as exc:
         raise InputError(f"window {window!r} is not a scipy.signal window name: {exc}") from None
-    f, p = sps.welch(
-        y, fs=fs_analysis, window=win, nperseg=nperseg, noverlap=noverlap, scaling="density"
-    )
+    f, p = welch_density(y, win, fs_analysis, noverlap)
     step = nperseg - noverlap
     k = 1 + (y.size - nperseg) // step
     keep = f <= f_max

@@ -17,6 +17,7 @@ from engine.signal import (
     compare_spectra,
     resample_to,
     soft_peak_db,
+    welch_density,
 )
 
 FS_IN = 10_000.0  # a typical solver output rate [Hz]
@@ -218,3 +219,26 @@ def test_bad_signal_and_comparison_inputs(noisy_spectrum):
         compare_spectra(f, a, a, [(100, 250), (650, 900)])
     with pytest.raises(InputError, match="psd_a"):
         compare_spectra(f, 0 * a, a, [(100, 250)])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    n=st.integers(64, 3000),
+    nperseg=st.integers(8, 64),
+    overlap=st.floats(0.0, 0.9),
+    window=st.sampled_from(["hann", "hamming", "boxcar", "blackman"]),
+    seed=st.integers(0, 2**31),
+)
+def test_welch_density_is_scipys_welch(n, nperseg, overlap, window, seed):
+    """The vectorized Welch estimate equals scipy.signal.welch (density, one-sided,
+    constant detrend) to rounding, odd and even segments, any overlap."""
+    from scipy import signal as sps
+
+    y = np.random.default_rng(seed).normal(size=n) + 3.0
+    win = sps.get_window(window, nperseg)
+    noverlap = min(round(overlap * nperseg), nperseg - 1)
+    f, p = welch_density(y, win, 2000.0, noverlap)
+    f_s, p_s = sps.welch(y, fs=2000.0, window=win, nperseg=nperseg, noverlap=noverlap,
+                         scaling="density")  # fmt: skip
+    np.testing.assert_allclose(f, f_s, rtol=1e-14)
+    np.testing.assert_allclose(p, p_s, rtol=1e-10, atol=1e-14 * np.max(p_s))
