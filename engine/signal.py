@@ -44,6 +44,7 @@ seed-to-seed scatter on the model.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -174,8 +175,6 @@ def resample_to(
         when the solution was sampled; sample the solver's dense output faster instead),
         a non-rational ratio, or settings out of range.
     """
-    from scipy import signal as sps  # here, not at import: scipy.signal costs ~0.5 s
-
     x = _signal_1d("signal", signal)
     fs_in = _number("fs_in", fs_in, low=np.finfo(float).tiny, rule="> 0 Hz")
     fs_out = _number("fs_out", fs_out, low=np.finfo(float).tiny, rule="> 0 Hz")
@@ -202,13 +201,73 @@ def resample_to(
     att = _number("attenuation_db", attenuation_db, low=20.0, high=200.0, rule="in [20, 200] dB")
     fs_up = fs_in * up
     f_stop = fs_out - f_pass
-    numtaps, beta = sps.kaiserord(att, (f_stop - f_pass) / (fs_up / 2))
+    numtaps, beta = _kaiser_order(att, (f_stop - f_pass) / (fs_up / 2))
     numtaps |= 1  # odd length: symmetric, integer delay that resample_poly removes
-    h = sps.firwin(numtaps, (f_pass + f_stop) / 2, window=("kaiser", beta), fs=fs_up)
+    h = _kaiser_lowpass(numtaps, (f_pass + f_stop) / 2, beta, fs_up)
+    if up == 1:
+        return _decimate_line(x, h, down)
+    from scipy import signal as sps  # here, not at import: scipy.signal costs ~0.5 s
+
     return sps.resample_poly(x, up, down, window=h, padtype="line")
 
 
+def _kaiser_order(att_db: float, width: float) -> tuple[int, float]:
+    """Taps and Kaiser ``beta`` of a low-pass FIR: ``scipy.signal.kaiserord`` (Kaiser's
+    formulas; ``width`` relative to Nyquist)."""
+    a = abs(att_db)
+    if a > 50:
+        beta = 0.1102 * (a - 8.7)
+    elif a > 21:
+        beta = 0.5842 * (a - 21) ** 0.4 + 0.07886 * (a - 21)
+    else:
+        beta = 0.0
+    return int(math.ceil((a - 7.95) / 2.285 / (math.pi * width) + 1)), beta
+
+
+def _kaiser_lowpass(numtaps: int, cutoff_hz: float, beta: float, fs: float) -> NDArray:
+    """Windowed-sinc low-pass with unit gain at 0 Hz: ``scipy.signal.firwin(numtaps,
+    cutoff_hz, window=("kaiser", beta), fs=fs)`` (to rounding)."""
+    cutoff = cutoff_hz / (0.5 * fs)
+    m = np.arange(numtaps) - 0.5 * (numtaps - 1)
+    h = cutoff * np.sinc(cutoff * m) * np.kaiser(numtaps, beta)
+    return h / np.sum(h)
+
+
+def _decimate_line(x: NDArray, h: NDArray, down: int) -> NDArray:
+    """``scipy.signal.resample_poly(x, 1, down, window=h, padtype="line")`` (to
+    rounding): the ends extended along the line through the first and last samples, the
+    FIR centred, only the kept outputs computed (one matrix-vector product), without
+    importing scipy.signal (0.3-0.8 s of a fresh process)."""
+    n_in = x.size
+    n_out = n_in // down + bool(n_in % down)
+    half_len = (h.size - 1) // 2
+    n_pre_pad = down - half_len % down
+    n_pre_remove = (half_len + n_pre_pad) // down
+    n_post_pad = 0
+    while ((n_in - 1) + h.size + n_pre_pad + n_post_pad - 1) // down + 1 < n_out + n_pre_remove:
+        n_post_pad += 1
+    hp = np.concatenate([np.zeros(n_pre_pad), h, np.zeros(n_post_pad)])
+    slope = (x[-1] - x[0]) / (n_in - 1) if n_in > 1 else 0.0
+    k = np.arange(1, hp.size)
+    xe = np.concatenate([x[0] - slope * k[::-1], x, x[-1] + slope * k])
+    rows = np.lib.stride_tricks.sliding_window_view(xe, hp.size)
+    return rows[down * np.arange(n_pre_remove, n_pre_remove + n_out)] @ hp[::-1]
+
+
 # ---------------------------------------------------------------------------- PSD
+
+
+def _window(name: str, n: int) -> NDArray[np.float64]:
+    """The periodic window ``scipy.signal.get_window(name, n)``; the default Hann
+    computed here (no scipy.signal import), any other name from scipy."""
+    if name == "hann":
+        return 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
+    from scipy import signal as sps
+
+    try:
+        return sps.get_window(name, n)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"window {name!r} is not a scipy.signal window name: {exc}") from None
 
 
 def welch_density(
@@ -329,8 +388,6 @@ def acceleration_psd(
     -------
     Spectrum
     """
-    from scipy import signal as sps
-
     x = _signal_1d("acc", acc)
     fs_in = _number("fs_in", fs_in, low=np.finfo(float).tiny, rule="> 0 Hz")
     f_max = _number("f_max", f_max, low=np.finfo(float).tiny, rule="> 0 Hz")
@@ -369,10 +426,7 @@ def acceleration_psd(
             f"got {segment_s:g}"
         )
     noverlap = min(round(overlap * nperseg), nperseg - 1)
-    try:
-        win = sps.get_window(window, nperseg)
-    except (ValueError, TypeError) as exc:
-        raise InputError(f"window {window!r} is not a scipy.signal window name: {exc}") from None
+    win = _window(window, nperseg)
     f, p = welch_density(y, win, fs_analysis, noverlap)
     step = nperseg - noverlap
     k = 1 + (y.size - nperseg) // step

@@ -242,3 +242,39 @@ def test_welch_density_is_scipys_welch(n, nperseg, overlap, window, seed):
                          scaling="density")  # fmt: skip
     np.testing.assert_allclose(f, f_s, rtol=1e-14)
     np.testing.assert_allclose(p, p_s, rtol=1e-10, atol=1e-14 * np.max(p_s))
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    n=st.integers(50, 20_000),
+    down=st.sampled_from([2, 4, 5, 8]),
+    f_pass_frac=st.floats(0.1, 0.45),
+    att=st.floats(20.0, 120.0),
+    seed=st.integers(0, 2**31),
+)
+def test_decimation_is_scipys_resample_poly(n, down, f_pass_frac, att, seed):
+    """The numpy decimation (no scipy.signal import) gives what the scipy pipeline gives:
+    kaiserord + firwin + resample_poly(padtype="line"), to rounding; a ramp with noise,
+    so the line extension at the ends matters."""
+    from scipy import signal as sps
+
+    x = np.cumsum(np.random.default_rng(seed).normal(size=n)) + 0.3 * np.arange(n)
+    fs_in = 10_000.0
+    fs_out = fs_in / down
+    f_pass = f_pass_frac * fs_out
+    f_stop = fs_out - f_pass
+    numtaps, beta = sps.kaiserord(att, (f_stop - f_pass) / (fs_in / 2))
+    h = sps.firwin(numtaps | 1, (f_pass + f_stop) / 2, window=("kaiser", beta), fs=fs_in)
+    want = sps.resample_poly(x, 1, down, window=h, padtype="line")
+    got = resample_to(x, fs_in, fs_out, f_pass_hz=f_pass, attenuation_db=att)
+    assert got.shape == want.shape
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.max(np.abs(want)))
+
+
+@pytest.mark.parametrize("n", [8, 9, 1000, 1001])
+def test_default_window_is_scipys_hann(n):
+    from scipy import signal as sps
+
+    from engine.signal import _window
+
+    np.testing.assert_allclose(_window("hann", n), sps.get_window("hann", n), atol=1e-15)
