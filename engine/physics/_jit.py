@@ -2,14 +2,17 @@
 
 The on-disk cache of numba is keyed by the file of each compiled function only, not by
 the files of the functions it calls. To keep a changed callee from being served stale
-from the cache, the cache folder is named after a fingerprint of the code of all engine
-sources that hold compiled code (``engine/physics`` and ``engine/solver``; comments and
-docstrings do not count): any code edit gives a fresh folder.
-``NUMBA_CACHE_DIR`` set by the user wins.
+from the cache, the cache folder is named after a hash of all engine sources that hold
+compiled code (``engine/physics`` and ``engine/solver``): any edit gives a fresh folder.
+The hash is of the files' bytes, so an edit of a comment or docstring also gives one (a
+rebuild of about 10 s, once); hashing their syntax trees instead, as the stored runs'
+model version does, cost 60 ms of every fresh process. ``NUMBA_CACHE_DIR`` set by the
+user wins.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -17,11 +20,13 @@ _ENGINE = Path(__file__).resolve().parent.parent
 
 
 def _source_hash() -> str:
-    from engine.fingerprint import code_fingerprint
-
-    return code_fingerprint(
-        path for folder in ("physics", "solver") for path in (_ENGINE / folder).glob("*.py")
-    )
+    digest = hashlib.sha256()
+    for path in sorted(
+        p for folder in ("physics", "solver") for p in (_ENGINE / folder).glob("*.py")
+    ):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def cache_dir() -> Path:
@@ -41,11 +46,24 @@ numba.config.CACHE_DIR = str(_CACHE)
 
 
 def jit(func):
-    """Compile ``func`` in nopython mode, cached on disk, releasing the GIL."""
-    return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")(func)
+    """Compile ``func`` in nopython mode, cached on disk, releasing the GIL, without numba's
+    reference counting (``_nrt=False``): for functions that allocate no array.
+
+    With reference counting on, numba increments and decrements the count of array
+    arguments (atomic operations, calls into its runtime) around any loop or call it
+    cannot prove harmless; in the right-hand side that cost about 40 ns of 125 ns
+    (measured, ``docs/solver.md``). A function compiled so cannot create arrays.
+    """
+    return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy",
+                      _nrt=False)(func)  # fmt: skip
 
 
 def jit_inline(func):
     """As :func:`jit`, and inlined into its callers by numba (no call in the hot loop)."""
     return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy",
-                      inline="always")(func)  # fmt: skip
+                      _nrt=False, inline="always")(func)  # fmt: skip
+
+
+def jit_alloc(func):
+    """As :func:`jit` with numba's reference counting: for functions that create arrays."""
+    return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")(func)
