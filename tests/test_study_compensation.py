@@ -251,3 +251,88 @@ def test_not_compensable_runs_are_marked_apart_on_the_contour_plots():
     marks = {t.name: t for t in fig.data if t.name in ("design points", "not compensable")}
     assert list(marks["design points"].x) == [0.5, 2.0]
     assert list(marks["not compensable"].x) == [1.0] and list(marks["not compensable"].y) == [2.5]
+
+
+# ----------------------------------------------------------------------------- restarts
+
+
+def _trap(c: float = 20.0):
+    """A force model on two parameters whose first force has a local minimum of its
+    error at x1 = 0.309 (error 10.9 %, above a 5 % tolerance) and its zero at x1 = 0.85:
+    f1 = 1 + c (x1 - 0.85) ((x1 - 0.3)^2 + 0.01), f2 = 1 + 0.5 (x2 - 0.5); targets 1, 1.
+    Returns the model and the distinct points it was evaluated at."""
+    calls: list[tuple[float, ...]] = []
+
+    def forces(x):
+        calls.append(tuple(float(v) for v in x))
+        x1, x2 = x
+        return [1.0 + c * (x1 - 0.85) * ((x1 - 0.3) ** 2 + 0.01), 1.0 + 0.5 * (x2 - 0.5)]
+
+    return forces, calls
+
+
+def _worst(forces, x):
+    return max(abs(f - 1.0) for f in forces(x))
+
+
+def test_a_single_start_stays_in_the_local_minimum_and_the_restarts_find_the_solution():
+    from engine.study.evaluation import _least_squares
+
+    bounds = [(0.0, 1.0), (0.0, 1.0)]
+    forces, _ = _trap()
+    x, starts = _least_squares(forces, bounds, [0.3, 0.2], [1.0, 1.0])
+    assert starts == 1 and x[0] == pytest.approx(0.309, abs=0.01)
+    assert _worst(forces, x) > 0.10  # stuck: 10.9 %, not compensable at 5 %
+
+    forces, calls = _trap()
+    x, starts = _least_squares(
+        forces, bounds, [0.3, 0.2], [1.0, 1.0], tolerance=0.05, max_evaluations=120
+    )
+    assert starts >= 2 and x[0] == pytest.approx(0.85, abs=0.01)
+    assert x[1] == pytest.approx(0.5, abs=0.01)
+    assert _worst(forces, x) < 0.005
+    assert len(set(calls)) <= 120
+    # deterministic: the same inputs give the same values
+    again, _ = _least_squares(
+        _trap()[0], bounds, [0.3, 0.2], [1.0, 1.0], tolerance=0.05, max_evaluations=120
+    )
+    assert again == x
+
+
+def test_no_restart_when_the_first_start_holds_the_tolerance():
+    from engine.study.evaluation import _least_squares
+
+    bounds = [(0.0, 1.0), (0.0, 1.0)]
+    forces, calls = _trap()
+    single, _ = _least_squares(forces, bounds, [0.8, 0.2], [1.0, 1.0])
+    n_single = len(set(calls))
+    forces, calls = _trap()
+    x, starts = _least_squares(
+        forces, bounds, [0.8, 0.2], [1.0, 1.0], tolerance=0.05, max_evaluations=120
+    )
+    assert starts == 1 and x == single and len(set(calls)) == n_single
+
+
+def test_an_unreachable_curve_keeps_the_best_start_within_the_budget():
+    """With x1 in [0, 0.8] the root x1 = 0.85 is out of the box: every start misses (the
+    local minimum, 10.9 %, is the best there is; x1 = 0.8 gives 26 %), the restarts stop
+    at the budget and the best solution is kept."""
+    from engine.study.evaluation import _least_squares
+
+    bounds = [(0.0, 0.8), (0.0, 1.0)]
+    forces, calls = _trap()
+    x, starts = _least_squares(
+        forces, bounds, [0.75, 0.2], [1.0, 1.0], tolerance=0.05, max_evaluations=120
+    )
+    assert len(set(calls)) <= 120 and starts >= 2
+    assert x[0] == pytest.approx(0.309, abs=0.01)
+    assert _worst(forces, x) == pytest.approx(0.109, abs=0.002)
+
+
+def test_the_curve_compensation_key_carries_its_budget():
+    """Restarts are a different compensation: the spec's key material names the budget,
+    so runs stored with the single-start least squares are simulated again."""
+    from engine.study.spec import COMPENSATION_EVALUATIONS_PER_PARAMETER
+
+    d = study().goals.compensate.to_dict()
+    assert d["max_evaluations"] == 2 * COMPENSATION_EVALUATIONS_PER_PARAMETER

@@ -61,6 +61,10 @@ DIRECTIONS = ("compression", "rebound")
 HOLD_MODES = ("constraint", "compensate", "none")
 #: most parameters a run re-tunes to hold the force curve ([[goals.compensate.parameters]])
 MAX_COMPENSATING = 4
+#: the curve compensation's budget: most force evaluations (one dyno test of every held
+#: velocity each) per compensating parameter, over the first start and every restart
+#: (100: the first start's 25 and up to three restarts of 25 each, per parameter)
+COMPENSATION_EVALUATIONS_PER_PARAMETER = 100
 #: most constant-offset confirmation rounds (``analysis.corrections``)
 MAX_CORRECTION_ROUNDS = 3
 #: how a held force is kept within tolerance on its fitted surface: the fit itself, or its
@@ -361,6 +365,7 @@ class CompensationSpec:
             }
         return {
             "method": "least_squares",
+            "max_evaluations": COMPENSATION_EVALUATIONS_PER_PARAMETER * len(self.parameters),
             "parameters": [p.to_dict() for p in self.parameters],
             "points": [{"velocity": v, "direction": d} for v, d in self.points],
         }
