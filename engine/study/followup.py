@@ -25,9 +25,20 @@ its prediction intervals carry the lack of fit and are too wide to judge it, so
 reported, not used.) Otherwise the next stage is centred on the new optimum: with the
 same radius when the optimum was on a face of its region (it moves; a region that would
 repeat an earlier one is halved instead: an optimum on the study's bound), with half the
-radius otherwise (a local model is closer); it stops at a converged stage, after a stage
-at ``min_radius`` (default 0.1 coded), or after ``max_stages``. No constant-offset
-correction is applied to any surface.
+radius otherwise (a local model is closer), never below ``min_radius``.
+
+It stops (:func:`stop_reason`, checked after every stage from stage 2 on, in this order)
+when the stage is converged; when its fit of the minimized response is not significant
+(the ANOVA's Model P-value above ``1 - confidence/100``: at this scale the response is
+noise to a quadratic, its optimum means nothing); when its confirmation holds every limit
+and its confirmed minimized response is not lower than the best confirmed one of the
+earlier stages that held every limit by more than the measured seed-to-seed scatter (the
+standard deviation over the centre's seeds, or the pure error's with replicates; a study
+without one skips this test): no further improvement distinguishable from noise; after a
+stage at ``min_radius`` (default 0.1 coded); or after ``max_stages``. :attr:`FollowUpResult.best`
+is the stage whose confirmation holds every limit with the lowest confirmed value (the
+answer when the last stage is no better). No constant-offset correction is applied to any
+surface.
 """
 
 from __future__ import annotations
@@ -156,21 +167,35 @@ class FollowUpResult:
     stats: ExecStats
     out_dir: Path
     baseline: RunSummary | None = None
+    #: the minimized response and its measured seed-to-seed scatter (None: not measured)
+    minimize: str = ""
+    scatter: float | None = None
 
     @property
     def final(self) -> StageResult:
         """The last stage."""
         return self.stages[-1]
 
+    @property
+    def best(self) -> StageResult | None:
+        """The stage whose confirmation holds every limit with the lowest confirmed
+        minimized response (None when no confirmation holds them)."""
+        held = [(v, s) for s in self.stages if (v := _confirmed(s, self.minimize)) is not None]
+        return min(held, key=lambda t: (t[0], t[1].stage))[1] if held else None
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON: stages, converged, stopped, simulated, cached, out_dir, final optimum."""
+        """JSON: stages, converged, stopped, best_stage (:attr:`best`'s number or None),
+        seed_scatter, simulated, cached, out_dir, baseline."""
         from engine.io import to_jsonable
 
+        best = self.best
         return to_jsonable(
             {
                 "stages": [s.to_dict() for s in self.stages],
                 "converged": self.final.converged,
                 "stopped": self.stopped,
+                "best_stage": None if best is None else best.stage,
+                "seed_scatter": self.scatter,
                 "simulated": self.stats.simulated,
                 "cached": self.stats.cached,
                 "out_dir": str(self.out_dir),
@@ -240,9 +265,17 @@ def _rows(study, store: RunStore, plans: Sequence[PlannedRun]) -> pd.DataFrame:
 
 
 def _fit_summary(rf: ResponseFit) -> dict[str, Any]:
+    """R-sq's, S, n and ``P`` (the ANOVA's Model P-value) of a fit, or why there is none."""
     s = rf.summary()
     keep = ("fitted", "n", "R-sq", "R-sq(adj)", "R-sq(pred)", "S", "reason")
-    return {k: s[k] for k in keep if k in s}
+    out = {k: s[k] for k in keep if k in s}
+    if rf.fit is not None:
+        an = rf.fit.anova
+        model = an[an["Source"].str.strip() == "Model"]
+        if len(model):
+            p = float(model["P-Value"].iloc[0])
+            out["P"] = p if math.isfinite(p) else None
+    return out
 
 
 def _holds(study, check: Check) -> bool:
@@ -316,19 +349,17 @@ def follow_up(
             r = float(radius)
             regions: list[tuple] = []
             stopped = ""
+            scatter = seed_scatter(a.scatter, study.goals.minimize)
+            alpha = 1.0 - float(study.analysis.confidence) / 100.0
             while not stopped:
                 if len(stages) >= max_stages:
                     stopped = f"max_stages ({max_stages}) reached"
                     break
                 prev = stages[-1]
                 centre = np.array([prev.coded[n] for n in study.factor_names])
-                if prev.interior:
-                    r = r / 2 if len(stages) > 1 else r
-                if r < min_radius - 1e-12:
-                    if len(stages) > 1 and _radius_of(prev) <= min_radius + 1e-12:
-                        stopped = f"the radius reached its minimum ({min_radius:g} coded)"
-                        break
-                    r = min_radius
+                if prev.interior and len(stages) > 1:
+                    r = r / 2
+                r = max(r, min_radius)
                 region = follow_up_region(
                     centre, r, bounds=bounds, beyond=beyond, allowed=limits if beyond else None
                 )
@@ -376,13 +407,72 @@ def follow_up(
                     )
                 stage.n_runs, stage.n_simulated = len(plans), st.simulated + conf_stats.simulated
                 stages.append(stage)
-                if stage.converged:
-                    stopped = "converged"
-    return FollowUpResult(stages, stopped, stats, out, a.baseline)
+                stopped = stop_reason(
+                    stages,
+                    study.goals.minimize,
+                    min_radius=min_radius,
+                    scatter=scatter,
+                    alpha=alpha,
+                )
+    return FollowUpResult(
+        stages, stopped, stats, out, a.baseline, minimize=study.goals.minimize, scatter=scatter
+    )
 
 
 def _radius_of(stage: StageResult) -> float:
     return float(stage.region.get("radius", math.inf))
+
+
+def seed_scatter(scatter: dict[str, Any], response: str) -> float | None:
+    """The measured seed-to-seed standard deviation of ``response`` (the study's
+    ``scatter``: the centre's seeds, else the pure error's with replicates), or None."""
+    r = (scatter.get("responses") or {}).get(response)
+    sd = r.get("std") if r else scatter.get("pure_error_std")
+    return float(sd) if sd is not None and math.isfinite(float(sd)) and sd > 0 else None
+
+
+def _confirmed(stage: StageResult, response: str) -> float | None:
+    conf = stage.confirmation
+    if conf is None or not stage.holds_limits:
+        return None
+    v = (conf.values or {}).get(response)
+    return float(v) if v is not None and math.isfinite(float(v)) else None
+
+
+def stop_reason(
+    stages: Sequence[StageResult],
+    response: str,
+    *,
+    min_radius: float,
+    scatter: float | None,
+    alpha: float,
+) -> str:
+    """Why the follow-up stops after the last of ``stages`` ("" to go on): converged; the
+    minimized ``response``'s fit not significant (Model P > ``alpha``); a confirmed
+    ``response`` no lower than the earlier stages' best by more than ``scatter`` (both
+    holding every limit); the radius at ``min_radius``. See the module docstring."""
+    s = stages[-1]
+    if s.converged:
+        return "converged"
+    p = s.fit.get("P")
+    if p is not None and math.isfinite(p) and p > alpha:
+        return (
+            f"no further improvement distinguishable from noise: the fit of {response} on "
+            f"stage {s.stage}'s region is not significant (P = {p:.3g} > {alpha:g})"
+        )
+    y = _confirmed(s, response)
+    before = [v for v in (_confirmed(x, response) for x in stages[:-1]) if v is not None]
+    if scatter is not None and y is not None and before:
+        gain = min(before) - y
+        if gain <= scatter:
+            return (
+                "no further improvement distinguishable from noise: stage "
+                f"{s.stage} confirmed {response} {y:.4g}, the best before {min(before):.4g} "
+                f"(gain {gain:.3g} <= the seed-to-seed scatter {scatter:.3g})"
+            )
+    if _radius_of(s) <= min_radius + 1e-12:
+        return f"the radius reached its minimum ({min_radius:g} coded)"
+    return ""
 
 
 def _allowed(study, path: str) -> tuple[float, float]:
