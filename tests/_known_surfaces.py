@@ -42,3 +42,17 @@ def evaluate(params: dict, dyno: list) -> dict:
         "metrics": {"vibration_db": objective_coded(z1, z2)},
         "dyno": [{"velocity": v, "rebound_N": 2.0 * f, "compression_N": -f} for v in dyno],
     }
+
+
+#: seed-to-seed offsets of :func:`evaluate_noisy` (seed 1, the design's, has none)
+SEED_OFFSETS = {1: 0.0, 2: 0.5, 3: -0.4, 4: 0.3, 5: -0.6, 6: 0.2}
+
+
+def evaluate_noisy(params: dict, dyno: list) -> dict:
+    """:func:`evaluate` with a seed-to-seed offset of the objective (standard deviation
+    0.424 over seeds 1-6): the centre's extra seeds measure a scatter far above the gain
+    that a follow-up stage can still make near the minimum (at most a few hundredths)."""
+    out = evaluate(params, dyno)
+    seed = int(params["excitation.seed"])
+    out["metrics"]["vibration_db"] += SEED_OFFSETS[seed]
+    return out

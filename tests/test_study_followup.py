@@ -228,3 +228,80 @@ def test_bad_follow_up_options_are_study_errors(tmp_path):
                      ({"radius": 0.2, "min_radius": 0.3}, "--min-radius")):  # fmt: skip
         with pytest.raises(StudyError, match=word):
             follow_up(s, tmp_path, **kw)
+
+
+# ----------------------------------------------------------------------------- stopping
+
+
+def _stage(number, *, radius=0.5, confirmed=None, holds=True, p=1e-6, converged=False):
+    from engine.study.followup import StageResult
+    from engine.study.results import RunSummary
+
+    conf = None
+    if confirmed is not None:
+        conf = RunSummary(status="ok", key="k", values={"f": confirmed})
+    return StageResult(
+        stage=number, design="ccd", region={"radius": radius}, n_runs=9, n_simulated=9,
+        n_fitted=9, fit={"P": p}, optimum=None, coded={"Q1": 0.0, "P2": 0.0},
+        confirmation=conf, check=None, interior=converged, holds_limits=holds,
+        agrees=None, moved=0.0 if converged else 1.0,
+    )  # fmt: skip
+
+
+def test_stop_reasons_in_their_order():
+    from engine.study.followup import stop_reason
+
+    kw = {"min_radius": 0.1, "scatter": 0.3, "alpha": 0.05}
+    first = _stage(1, radius=None, confirmed=5.0)
+    # a gain above the scatter: go on
+    assert stop_reason([first, _stage(2, confirmed=4.5)], "f", **kw) == ""
+    # a gain within the scatter (0.2 <= 0.3): no improvement distinguishable from noise
+    why = stop_reason([first, _stage(2, confirmed=4.8)], "f", **kw)
+    assert "distinguishable from noise" in why and "0.3" in why
+    # ... measured against the best earlier stage that held its limits, not the last one
+    stages = [first, _stage(2, confirmed=4.0), _stage(3, confirmed=4.5, holds=False)]
+    assert "noise" in stop_reason([*stages, _stage(4, confirmed=3.9)], "f", **kw)
+    assert stop_reason([*stages, _stage(4, confirmed=3.6)], "f", **kw) == ""
+    # a confirmation that breaks a limit is no reason to stop; without a measured scatter
+    # the gain is not judged
+    assert stop_reason([first, _stage(2, confirmed=4.9, holds=False)], "f", **kw) == ""
+    assert stop_reason([first, _stage(2, confirmed=4.9)], "f", **{**kw, "scatter": None}) == ""
+    # a fit that is not significant stops it, whatever the confirmation
+    why = stop_reason([first, _stage(2, confirmed=4.0, p=0.3)], "f", **kw)
+    assert "not significant" in why and "P = 0.3" in why
+    # a stage at the minimum radius is the last one
+    why = stop_reason([first, _stage(2, radius=0.1, confirmed=4.0)], "f", **kw)
+    assert "radius reached its minimum" in why
+    # converged comes first
+    assert stop_reason([first, _stage(2, radius=0.1, converged=True)], "f", **kw) == "converged"
+
+
+def test_a_stage_at_the_minimum_radius_is_the_last_one(tmp_path):
+    """radius = min_radius = 0.5: stage 2 is not converged (its optimum moved from stage
+    1's by more than 0.05), and the radius cannot shrink: the follow-up stops there
+    instead of shifting boxes of the same size until max_stages."""
+    s = study('hold = "none"')
+    with cf.ThreadPoolExecutor(2) as ex:
+        res = follow_up(s, tmp_path, radius=0.5, min_radius=0.5, executor=ex)
+    assert len(res.stages) == 2 and not res.final.converged
+    assert res.stopped == "the radius reached its minimum (0.5 coded)"
+
+
+def test_a_gain_within_the_seed_scatter_stops_the_follow_up(tmp_path):
+    """The objective with a seed-to-seed offset (std 0.424 over the centre's six seeds):
+    stage 2's confirmed gain over stage 1 (near the minimum: a few hundredths) is within
+    the scatter, so the follow-up stops at stage 2 and names the best stage; without the
+    scatter seeds the same objective goes on to convergence (the test above)."""
+    text = STUDY.replace("HOLD", 'hold = "none"').replace("scatter_seeds = 0", "scatter_seeds = 5")
+    s = parse_study(text.replace(":evaluate", ":evaluate_noisy"), source="noisy.toml")
+    with cf.ThreadPoolExecutor(2) as ex:
+        res = follow_up(s, tmp_path, executor=ex)
+    assert res.scatter == pytest.approx(np.std(list(ks.SEED_OFFSETS.values()), ddof=1))
+    assert len(res.stages) == 2, res.stopped
+    assert res.stopped.startswith("no further improvement distinguishable from noise")
+    y = [st.confirmation.values["f"] for st in res.stages]
+    assert y[0] - y[1] <= res.scatter
+    assert res.best is res.stages[int(np.argmin(y))]
+    d = res.to_dict()
+    assert d["best_stage"] == res.best.stage and d["seed_scatter"] == pytest.approx(res.scatter)
+    assert d["stages"][1]["fit"]["P"] < 0.05  # the local fit is significant: not that stop

@@ -349,7 +349,7 @@ def follow_up(
             r = float(radius)
             regions: list[tuple] = []
             stopped = ""
-            scatter = seed_scatter(a.scatter, study.goals.minimize)
+            scatter = seed_scatter(study, a)
             alpha = 1.0 - float(study.analysis.confidence) / 100.0
             while not stopped:
                 if len(stages) >= max_stages:
@@ -423,11 +423,26 @@ def _radius_of(stage: StageResult) -> float:
     return float(stage.region.get("radius", math.inf))
 
 
-def seed_scatter(scatter: dict[str, Any], response: str) -> float | None:
-    """The measured seed-to-seed standard deviation of ``response`` (the study's
-    ``scatter``: the centre's seeds, else the pure error's with replicates), or None."""
-    r = (scatter.get("responses") or {}).get(response)
-    sd = r.get("std") if r else scatter.get("pure_error_std")
+def seed_scatter(study, analysis) -> float | None:
+    """The measured seed-to-seed standard deviation of the minimized response, or None:
+    over the centre's seeds (the study's scatter seeds; :func:`engine.study.analysis`'s
+    ``scatter`` for the vibration-type responses, the same computation for any other), else
+    the pure error's with replicates."""
+    name = study.goals.minimize
+    scatter = analysis.scatter or {}
+    r = (scatter.get("responses") or {}).get(name)
+    sd = r.get("std") if r else None
+    table = analysis.table
+    if sd is None and len(table) and name in table:
+        centre = study.coding().uncode(np.zeros(len(study.factor_names)))
+        x = table[study.factor_names].to_numpy(float)
+        at = np.all(np.isclose(x, centre, rtol=1e-9, atol=1e-12), axis=1)
+        sub = table[at & (table["Status"] == "ok").to_numpy()].drop_duplicates("Key")
+        y = sub.drop_duplicates("Seed")[name].to_numpy(float)
+        y = y[np.isfinite(y)]
+        sd = float(y.std(ddof=1)) if len(y) >= 2 else None
+    if sd is None:
+        sd = scatter.get("pure_error_std")
     return float(sd) if sd is not None and math.isfinite(float(sd)) and sd > 0 else None
 
 
