@@ -101,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
         f"{k} = {v:.4g}" for k, v in (final["optimum"] or {}).get("settings", {}).items()
     )
     print(f"stopped: {d['stopped']}; final optimum: {settings}")
+    if d.get("best_stage") is not None and d["best_stage"] != final["stage"]:
+        print(f"best confirmed (every limit held): stage {d['best_stage']}")
     print(f"simulated {d['simulated']}, reused {d['cached']} stored; followup.json written")
     return 0
 
