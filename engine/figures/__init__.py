@@ -34,6 +34,7 @@ from engine.figures.signals import (
     time_series,
     valve_pq_curves,
 )
+from engine.figures.stages import add_stage_regions, add_stage_regions_to_pairs
 from engine.figures.stats import (
     convergence_trajectories,
     four_in_one,
@@ -58,6 +59,8 @@ __all__ = [
     "COLORSCALE",
     "PALETTE",
     "TEMPLATE",
+    "add_stage_regions",
+    "add_stage_regions_to_pairs",
     "contour_plot",
     "contour_subsurfaces",
     "convergence_trajectories",
