@@ -5,13 +5,18 @@ Both go through the study's run store (``./out/<study name>``, the folder of ``d
 run``), so what ``damperlab follow-up`` / ``damperlab path`` found shows here
 (``followup.json``, ``path_<kind>.json``) and a second start simulates nothing stored.
 The work functions run in an :class:`app.jobs.Job` thread; :func:`render` draws the
-page's section.
+page's section. :func:`stage_overlay` gives the contour plots of the Surfaces page the
+stages of the loaded study's follow-up (each stage's region and optimum drawn by
+:func:`engine.figures.add_stage_regions`).
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import functools
+import json
+import weakref
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -225,3 +230,83 @@ def section(page: str) -> None:
     render(page, study, out_dir, n_missing)
     if n_missing:
         st.info("Run the study on the Run page first: the stages start from its optimum.")
+
+
+# ----------------------------------------------------------------------------- contours
+
+
+@functools.lru_cache(maxsize=8)
+def _stages_of(path: str, mtime_ns: int) -> tuple[dict[str, Any], ...]:
+    """The stages (``stage``, ``region``, ``optimum``) of a ``followup.json``, read once
+    per version of the file (``mtime_ns`` is the cache key's version); () when unreadable."""
+    try:
+        d = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return ()
+    stages = d.get("stages") if isinstance(d, dict) else None
+    keep = ("stage", "region", "optimum")
+    return tuple({k: s.get(k) for k in keep} for s in stages or () if isinstance(s, dict))
+
+
+def stage_overlay(names: list[str]) -> tuple[tuple[dict[str, Any], ...], Any, str] | None:
+    """``(stages, coding, token)`` of the loaded study's follow-up for the contour plots
+    of the factors ``names``, or None: when the table of runs is not the loaded study's
+    (an upload), when its folder has no ``followup.json``, or the factors differ.
+    ``token`` changes with the file (part of a figure's cache key)."""
+    from app import runner, state
+
+    res = runner.study_result()
+    meta = state.runs_meta()
+    if res is None or not meta.get("out_dir") or meta.get("study") != res.study.name:
+        return None
+    coding = res.study.coding()
+    if not set(names) <= set(coding.names):
+        return None
+    path = Path(meta["out_dir"]) / "followup.json"
+    try:
+        mtime = path.stat().st_mtime_ns
+    except OSError:
+        return None
+    stages = _stages_of(str(path), mtime)
+    return (stages, coding, f"{path}:{mtime}") if stages else None
+
+
+#: the figures with the stages drawn: id of the cached figure -> (a weak reference to it,
+#: the follow-up token, the copy with the stages); the last :data:`_KEEP` figures
+_DRAWN: dict[int, tuple[Any, str, Any]] = {}
+_KEEP = 16
+
+
+def _drawn(fig: Any, overlay: tuple | None, draw: Any) -> Any:
+    """A copy of ``fig`` with ``draw(copy)`` applied, made once per figure and follow-up
+    file (``fig`` itself without an overlay: no copy, no cost)."""
+    if overlay is None:
+        return fig
+    import plotly.graph_objects as go
+
+    hit = _DRAWN.get(id(fig))
+    if hit is not None and hit[0]() is fig and hit[1] == overlay[2]:
+        return hit[2]
+    out = draw(go.Figure(fig))
+    _DRAWN.pop(id(fig), None)
+    _DRAWN[id(fig)] = (weakref.ref(fig), overlay[2], out)
+    while len(_DRAWN) > _KEEP:
+        _DRAWN.pop(next(iter(_DRAWN)))
+    return out
+
+
+def on_pairs(fig: Any, overlay: tuple | None, factors: list[dict[str, Any]]) -> Any:
+    """The stages drawn on every panel of a contour sub-surfaces figure (a copy: ``fig``
+    may be the app's cached figure)."""
+    from engine.figures import add_stage_regions_to_pairs
+
+    return _drawn(
+        fig, overlay, lambda f: add_stage_regions_to_pairs(f, overlay[0], factors, overlay[1])
+    )
+
+
+def on_pair(fig: Any, overlay: tuple | None, x: dict[str, Any], y: dict[str, Any]) -> Any:
+    """The stages drawn on a contour plot of ``x``, ``y`` (a copy, as :func:`on_pairs`)."""
+    from engine.figures import add_stage_regions
+
+    return _drawn(fig, overlay, lambda f: add_stage_regions(f, overlay[0], x, y, overlay[1]))

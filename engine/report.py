@@ -310,8 +310,11 @@ def write_tables(tables: dict[str, pd.DataFrame], out: Path) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- figures
 
 
-def report_figures(a, search: dict[str, Any] | None = None) -> list[tuple[str, str, Any]]:
-    """``(section id, title, plotly Figure)`` of the report, in order."""
+def report_figures(
+    a, search: dict[str, Any] | None = None, stages: list[dict[str, Any]] | None = None
+) -> list[tuple[str, str, Any]]:
+    """``(section id, title, plotly Figure)`` of the report, in order; ``stages`` (of
+    ``followup.json``): each stage's region drawn on the contour figures."""
     from engine import figures as F
 
     study = a.study
@@ -354,14 +357,19 @@ def report_figures(a, search: dict[str, Any] | None = None) -> list[tuple[str, s
             (
                 f"r-{name}",
                 f"Contour sub-surfaces: {name}",
-                F.contour_subsurfaces(
-                    fit.predict,
+                F.add_stage_regions_to_pairs(
+                    F.contour_subsurfaces(
+                        fit.predict,
+                        facs,
+                        hold=opt,
+                        response=name,
+                        mark_points=points,
+                        optimum=opt,
+                        unit=rf.unit,
+                    ),
+                    stages,
                     facs,
-                    hold=opt,
-                    response=name,
-                    mark_points=points,
-                    optimum=opt,
-                    unit=rf.unit,
+                    study.coding(),
                 ),
             )
         )
@@ -376,16 +384,22 @@ def report_figures(a, search: dict[str, Any] | None = None) -> list[tuple[str, s
                     (
                         "feasible",
                         f"Feasible region (force limits): {y['name']} vs {x['name']}",
-                        F.overlaid_contour(
-                            preds,
-                            limits,
+                        F.add_stage_regions(
+                            F.overlaid_contour(
+                                preds,
+                                limits,
+                                x,
+                                y,
+                                hold=opt,
+                                factors=facs,
+                                units={n: "N" for n in preds},
+                                optimum=opt,
+                                mark_points=points,
+                            ),
+                            stages,
                             x,
                             y,
-                            hold=opt,
-                            factors=facs,
-                            units={n: "N" for n in preds},
-                            optimum=opt,
-                            mark_points=points,
+                            study.coding(),
                         ),
                     )
                 )
@@ -1161,8 +1175,8 @@ def write_report(a, out_dir: str | Path, *, images: bool = False) -> dict[str, A
     tables = report_tables(a, search)
     morris = _morris_tables(out) if a.screening is not None else {}
     tables.update(morris)
-    figs = report_figures(a, search)
     follow = load_follow_ups(out)
+    figs = report_figures(a, search, stages=(follow.get("followup") or {}).get("stages"))
     tables.update(follow_up_tables(a, follow))
     page = _section_html(a, tables, figs, search, stages=follow_up_html(a, tables, follow))
     html_path = out / "report.html"

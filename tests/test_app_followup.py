@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from test_app_support import errors, new_app
+from test_app_support import charts, errors, new_app
 from test_study_followup import STUDY
 
 
@@ -74,3 +74,94 @@ def test_the_optimize_page_shows_stored_stages_and_paths(app_env):
     # nothing is run yet: the stages need the study's runs first
     assert at.button(key="optimize.fu_start").disabled
     assert at.button(key="optimize.path_start").disabled
+
+
+# ----------------------------------------------------------------------------- contours
+
+
+def _loaded_study(at, out):
+    """Hand the stored study of ``out`` to the statistics pages (as the Run page's
+    "Load results" does)."""
+    from engine.study import RunStore, analyse
+    from engine.study.spec import parse_study
+
+    study = parse_study(STUDY.replace("HOLD", 'hold = "none"'), source="known.toml")
+    with RunStore(out, readonly=True) as store:
+        a = analyse(study, store)
+    cube = study.coded_levels()
+    at.session_state["runs"] = a.fit_frame().copy()
+    at.session_state["runs_meta"] = {
+        "factors": [
+            {"name": f.name, "low": cube[f.name][0], "high": cube[f.name][1], "unit": f.unit}
+            for f in study.factors
+        ],
+        "responses": ["f", "Fc_0.3"],
+        "blocks": None,
+        "study": study.name,
+        "out_dir": str(out),
+    }
+    at.session_state["runs_source"] = f"study {study.name}"
+    at.session_state["study_result"] = a
+    return a
+
+
+def _stage_traces(at):
+    out = {}
+    for c in charts(at):
+        spec = json.loads(c.proto.spec)
+        names = [t.get("name") or "" for t in spec["data"]]
+        out[spec["layout"]["title"]["text"]] = [n for n in names if n.startswith("stage ")]
+    return out
+
+
+def test_the_surfaces_page_draws_the_stage_regions_of_the_studys_follow_up(app_env):
+    import concurrent.futures as cf
+
+    from app.followups import follow_up_work
+    from engine.study.pipeline import run_pipeline
+    from engine.study.spec import parse_study
+
+    out = app_env / "out" / "known"
+    study = parse_study(STUDY.replace("HOLD", 'hold = "none"'), source="known.toml")
+    with cf.ThreadPoolExecutor(2) as ex:
+        run_pipeline(study, out, executor=ex)
+    # the study without a follow-up: no stage is drawn, and no caption says so
+    at = new_app().run()
+    _loaded_study(at, out)
+    at.switch_page("views/surfaces.py").run()
+    assert errors(at) == []
+    assert all(not v for v in _stage_traces(at).values()) and _stage_traces(at)
+    assert not any("follow-up stages" in c.value for c in at.caption)
+    # after the follow-up (followup.json in the folder): every stage's box on the panel
+    d = follow_up_work(FakeJob(), STUDY.replace("HOLD", 'hold = "none"'), "known.toml",
+                       str(app_env), str(out), radius=0.5, design="ccd", beyond=False)  # fmt: skip
+    n = len(d["stages"])
+    at = new_app().run()
+    _loaded_study(at, out)
+    at.switch_page("views/surfaces.py").run()
+    assert errors(at) == []
+    assert any("follow-up stages" in c.value for c in at.caption)
+    (sub,) = [
+        c
+        for c in charts(at)
+        if "sub-surfaces" in json.loads(c.proto.spec)["layout"]["title"]["text"]
+    ]
+    spec = json.loads(sub.proto.spec)
+    boxes = {
+        t["name"]: t
+        for t in spec["data"]
+        if t.get("name", "").startswith("stage ") and t.get("mode") == "lines"
+    }
+    assert set(boxes) == {f"stage {k}" for k in range(1, n + 1)}
+    # stage 2's box: its region's faces uncoded (Q1 x, P2 y; linear factors)
+    s2 = d["stages"][1]["region"]
+    cod = study.coding()
+    lo, hi = cod.uncode(s2["low"]), cod.uncode(s2["high"])
+    box = boxes["stage 2"]
+    assert min(box["x"]) == pytest.approx(lo[0]) and max(box["x"]) == pytest.approx(hi[0])
+    assert min(box["y"]) == pytest.approx(lo[1]) and max(box["y"]) == pytest.approx(hi[1])
+    # the overlaid contour too
+    at.radio(key="w:surfaces.tab").set_value("Overlaid contour").run()
+    assert errors(at) == []
+    traced = _stage_traces(at)
+    assert any(len(v) >= n for k, v in traced.items() if "Overlaid" in k or "Feasible" in k), traced

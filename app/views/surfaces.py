@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import streamlit as st
 
-from app import analysis, services, state
+from app import analysis, followups, services, state
 
 PAGE = "surfaces"
 
@@ -96,6 +96,9 @@ if optimum is not None:
     st.caption(f"★ marks {optimum[1]}.")
 opt = None if optimum is None else optimum[0]
 held_key = tuple(round(hold[n], 12) for n in names)
+stages = followups.stage_overlay(names)  # the loaded study's follow-up stages, or None
+if stages is not None:
+    st.caption("Dashed boxes: the follow-up stages' regions (on each pair), ◆ their optima.")
 
 if view_tab == VIEWS[0]:
     with services.errors("Contour sub-surfaces"):
@@ -116,6 +119,7 @@ if view_tab == VIEWS[0]:
                     banded=banded,
                 ),
             )
+            fig = followups.on_pairs(fig, stages, factors)
             st.plotly_chart(fig, width="stretch", key=f"{PAGE}.sub")
 elif view_tab == VIEWS[1]:
     with services.errors("Contour / surface"):
@@ -129,21 +133,26 @@ elif view_tab == VIEWS[1]:
             fy = next(f for f in factors if f["name"] == yn)
             c1, c2 = st.columns(2)
             c1.plotly_chart(
-                services.figure(
-                    "contour",
-                    [fit],
-                    (xn, yn, held_key, banded, opt),
-                    lambda: contour_plot(
-                        fit.predict,
-                        fx,
-                        fy,
-                        hold,
-                        factors=factors,
-                        response=response,
-                        mark_points=points,
-                        optimum=opt,
-                        banded=banded,
+                followups.on_pair(
+                    services.figure(
+                        "contour",
+                        [fit],
+                        (xn, yn, held_key, banded, opt),
+                        lambda: contour_plot(
+                            fit.predict,
+                            fx,
+                            fy,
+                            hold,
+                            factors=factors,
+                            response=response,
+                            mark_points=points,
+                            optimum=opt,
+                            banded=banded,
+                        ),
                     ),
+                    stages,
+                    fx,
+                    fy,
                 ),
                 width="stretch",
                 key=f"{PAGE}.contour",
@@ -289,6 +298,7 @@ else:
                         left_out=left_out,
                     ),
                 )
+                fig = followups.on_pair(fig, stages, fx, fy)
                 st.plotly_chart(fig, width="stretch", key=f"{PAGE}.overlay")
                 if left_out:
                     st.caption(
