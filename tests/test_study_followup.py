@@ -305,3 +305,26 @@ def test_a_gain_within_the_seed_scatter_stops_the_follow_up(tmp_path):
     d = res.to_dict()
     assert d["best_stage"] == res.best.stage and d["seed_scatter"] == pytest.approx(res.scatter)
     assert d["stages"][1]["fit"]["P"] < 0.05  # the local fit is significant: not that stop
+
+
+def test_the_reports_contour_figures_draw_the_stage_regions(tmp_path):
+    from engine.report import report_figures
+    from engine.study import RunStore, analyse
+
+    s = study('hold = "constraint"\ntolerance = 0.05\nmargin = "fit"')
+    with cf.ThreadPoolExecutor(2) as ex:
+        res = follow_up(s, tmp_path, executor=ex)
+    stages = res.to_dict()["stages"]
+    with RunStore(tmp_path, readonly=True) as store:
+        a = analyse(s, store)
+
+    def stage_names(figs, title):
+        (fig,) = [f for _, t, f in figs if t.startswith(title)]
+        return {t.name for t in fig.data if (t.name or "").startswith("stage ")}
+
+    want = {f"stage {st['stage']}" for st in stages}
+    figs = report_figures(a, stages=stages)
+    assert stage_names(figs, "Contour sub-surfaces: f") == want
+    assert stage_names(figs, "Feasible region (force limits)") == want
+    plain = report_figures(a)
+    assert stage_names(plain, "Contour sub-surfaces: f") == set()
