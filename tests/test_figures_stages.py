@@ -48,7 +48,11 @@ def _flat(frame):
 
 
 def _stage_traces(fig, k):
-    return [t for t in fig.data if t.legendgroup == f"stage {k}"]
+    return [t for t in fig.data if t.name == f"stage {k}"]
+
+
+def _labels(fig, k):
+    return [a for a in fig.layout.annotations if a.text == f"stage {k}"]
 
 
 def _box(fig, k, xaxis="x"):
@@ -79,19 +83,24 @@ def test_a_contour_plot_gets_a_labelled_box_and_the_optimum_per_stage():
     box = _box(fig, 2)
     assert list(box.x) == pytest.approx([1.1, 2.1, 2.1, 1.1, 1.1])
     assert list(box.y) == pytest.approx([10**0.5, 10**0.5, 10**1.5, 10**1.5, 10**0.5])
-    assert box.name == "stage 2" and box.showlegend
-    (label,) = [t for t in _stage_traces(fig, 2) if t.mode == "text"]
-    assert list(label.text) == ["stage 2"]
-    assert (label.x[0], label.y[0]) == pytest.approx((1.1, 10**1.5))  # the upper left corner
+    assert box.name == "stage 2" and box.legendgroup == "follow-up stages"
+    # one legend entry for all the stages (each box carries its label)
+    (entry,) = [t for t in fig.data if t.showlegend and t.legendgroup == "follow-up stages"]
+    assert entry.name == "follow-up stages" and entry.x == (None,)
+    # the label: an annotation at the upper left corner, in the axes' own units (log10
+    # on G's log axis: plotly places annotations there in decades)
+    (label,) = _labels(fig, 2)
+    assert (label.x, label.y) == pytest.approx((1.1, 1.5))
+    assert label.xanchor == "left" and label.yanchor == "top"
     (opt,) = [t for t in _stage_traces(fig, 2) if t.mode == "markers"]
     assert (opt.x[0], opt.y[0]) == (1.7, 12.0)
     assert not [t for t in _stage_traces(fig, 3) if t.mode == "markers"]  # no optimum
     # the axis is log for G: the box's data values are uncoded, not log10
     assert fig.layout.yaxis.type == "log"
     # stage 1's box is the plot's frame; its label stays inside the axis ranges
-    (l1,) = [t for t in _stage_traces(fig, 1) if t.mode == "text"]
-    assert 0.1 <= l1.x[0] <= 2.1 and 1.0 <= l1.y[0] <= 100.0
-    assert len(fig.data) == n0 + 3 * 3 - 1
+    (l1,) = _labels(fig, 1)
+    assert (l1.x, l1.y) == pytest.approx((0.1, 2.0))
+    assert len(fig.data) == n0 + 1 + 3 * 2 - 1 and len(fig.layout.annotations) == 3
 
 
 def test_a_label_outside_the_plotted_range_is_moved_inside():
@@ -99,8 +108,8 @@ def test_a_label_outside_the_plotted_range_is_moved_inside():
     y = {"name": "P2", "low": 1.0, "high": 3.5}
     fig = F.contour_plot(lambda f: f["Q1"] + f["P2"], x, y, n_grid=5)
     F.add_stage_regions(fig, STAGES[1:2], x, y, CODING)
-    (label,) = [t for t in _stage_traces(fig, 2) if t.mode == "text"]
-    assert (label.x[0], label.y[0]) == pytest.approx((1.2, 3.5))
+    (label,) = _labels(fig, 2)
+    assert (label.x, label.y) == pytest.approx((1.2, 3.5))
     assert list(_box(fig, 2).x) == pytest.approx([1.1, 2.1, 2.1, 1.1, 1.1])  # the box as is
 
 
@@ -121,9 +130,9 @@ def test_every_subsurface_panel_gets_its_pair_of_faces():
         assert box.yaxis == trace.yaxis
         assert (min(box.x), max(box.x)) == pytest.approx(ex)
         assert (min(box.y), max(box.y)) == pytest.approx(ey)
-    # one legend entry per stage, on the first panel only
-    legend = [t for t in fig.data if t.legendgroup == "stage 2" and t.showlegend]
-    assert len(legend) == 1
+    # one legend entry for the stages, on the first panel only
+    legend = [t for t in fig.data if t.legendgroup == "follow-up stages" and t.showlegend]
+    assert len(legend) == 1 and (legend[0].xaxis or "x") == "x"
     # the log axis of G's panels
     assert fig.layout[contours[0].yaxis.replace("y", "yaxis")].type == "log"
 

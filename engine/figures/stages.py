@@ -12,6 +12,7 @@ are held at.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from itertools import combinations
 from typing import Any
@@ -25,6 +26,9 @@ from engine.figures._common import PALETTE, as_factor, fmt
 
 #: one colour per stage (stage k takes the palette's entry k - 1, cycling)
 STAGE_COLORS = PALETTE
+#: the one legend entry of the stages (and the legend group of all their traces)
+LEGEND_NAME = "follow-up stages"
+LEGEND_GROUP = "follow-up stages"
 
 
 def _index(coding: Coding, factor: Mapping[str, Any] | Any, field: str) -> int:
@@ -81,6 +85,12 @@ def _clip(fig: go.Figure, axis: str, value: float) -> float:
     return float(min(max(value, min(a, b)), max(a, b)))
 
 
+def _position(fig: go.Figure, axis: str, value: float) -> float:
+    """An annotation's coordinate of a data value: log10 of it on a log axis (plotly
+    places annotations in the axis's own units there, traces in data units)."""
+    return math.log10(value) if getattr(fig.layout, axis).type == "log" else value
+
+
 def add_stage_regions(
     fig: go.Figure,
     stages: Sequence[Mapping[str, Any]] | None,
@@ -93,14 +103,16 @@ def add_stage_regions(
     legend: bool = True,
 ) -> go.Figure:
     """Draw each follow-up stage's region (its box projected on the plotted pair, a dashed
-    rectangle labelled ``stage k``) and its optimum (a diamond) on a contour plot.
+    rectangle labelled ``stage k`` by an annotation in its upper left corner, kept inside
+    the plot) and its optimum (a diamond) on a contour plot.
 
     ``stages``: the ``stages`` of ``followup.json`` (``region`` in the original study's
     coded units, ``optimum.settings`` uncoded); None or empty draws nothing. ``coding``:
     the original study's coding (:meth:`engine.study.Study.coding`). ``xaxis``/``yaxis``:
     the panel's axes (``"x3"``, ``"y3"`` in a subplot grid). The traces are named
-    ``stage k`` and grouped per stage (one legend entry each, when ``legend``). Returns
-    ``fig``, changed in place.
+    ``stage k`` (the boxes carry their labels, so the legend stays short: one entry,
+    ``follow-up stages``, when ``legend``, shows or hides them all). Returns ``fig``,
+    changed in place.
     """
     x, y = (
         f if isinstance(f, str) else as_factor(f, w).name
@@ -108,7 +120,22 @@ def add_stage_regions(
     )
     ax = "xaxis" + xaxis.removeprefix("x")
     ay = "yaxis" + yaxis.removeprefix("y")
-    for b in stage_boxes(stages or (), x, y, coding):
+    boxes = stage_boxes(stages or (), x, y, coding)
+    if boxes and legend:
+        fig.add_trace(
+            go.Scatter(
+                x=[None],
+                y=[None],
+                mode="lines",
+                line=dict(color="#555", width=1.6, dash="dash"),
+                name=LEGEND_NAME,
+                legendgroup=LEGEND_GROUP,
+                showlegend=True,
+                xaxis=xaxis,
+                yaxis=yaxis,
+            )
+        )
+    for b in boxes:
         k = b["stage"]
         color = STAGE_COLORS[(k - 1) % len(STAGE_COLORS)]
         (x0, x1), (y0, y1) = b["x"], b["y"]
@@ -121,29 +148,27 @@ def add_stage_regions(
                 mode="lines",
                 line=dict(color=color, width=1.6, dash="dash"),
                 name=f"stage {k}",
-                legendgroup=f"stage {k}",
-                showlegend=legend,
+                legendgroup=LEGEND_GROUP,
+                showlegend=False,
                 hovertemplate=what + "<extra></extra>",
                 xaxis=xaxis,
                 yaxis=yaxis,
             )
         )
-        lx, ly = _clip(fig, ax, x0), _clip(fig, ay, y1)
-        fig.add_trace(
-            go.Scatter(
-                x=[lx],
-                y=[ly],
-                mode="text",
-                text=[f"stage {k}"],
-                textposition="bottom right",
-                textfont=dict(color=color, size=11),
-                name=f"stage {k}",
-                legendgroup=f"stage {k}",
-                showlegend=False,
-                hoverinfo="skip",
-                xaxis=xaxis,
-                yaxis=yaxis,
-            )
+        fig.add_annotation(
+            x=_position(fig, ax, _clip(fig, ax, x0)),
+            y=_position(fig, ay, _clip(fig, ay, y1)),
+            xref=xaxis,
+            yref=yaxis,
+            text=f"stage {k}",
+            showarrow=False,
+            xanchor="left",
+            yanchor="top",
+            xshift=3,
+            yshift=-3,
+            font=dict(color=color, size=11),
+            bgcolor="rgba(255,255,255,0.8)",
+            borderpad=1,
         )
         if b["optimum"] is not None:
             ox, oy = b["optimum"]
@@ -156,7 +181,7 @@ def add_stage_regions(
                         color=color, size=9, symbol="diamond", line=dict(color="black", width=1)
                     ),
                     name=f"stage {k}",
-                    legendgroup=f"stage {k}",
+                    legendgroup=LEGEND_GROUP,
                     showlegend=False,
                     hovertemplate=(
                         f"stage {k} optimum: {x} = %{{x:.4g}}, {y} = %{{y:.4g}}<extra></extra>"
