@@ -149,8 +149,9 @@ def render(page: str, study: Any, out_dir: Path, n_missing: int) -> None:
     st.caption(
         "New runs where the optimum is: a CCD (or D-optimal runs) in a smaller region centred "
         "on the constrained optimum, fitted on that region and confirmed, stage after stage "
-        "until the optimum is interior, holds every force limit and stops moving (the same as "
-        "`damperlab follow-up`); or points along the fitted surface's path of steepest descent "
+        "until the optimum is interior, holds every force limit and stops moving, or no "
+        "further gain is distinguishable from the seed-to-seed scatter, or the radius is at "
+        "its minimum (the same as `damperlab follow-up`); or points along the fitted surface's path of steepest descent "
         "or its minimum ridge, simulated (`damperlab path`). Every run goes through the study's "
         "run store."
     )
@@ -195,7 +196,8 @@ def render(page: str, study: Any, out_dir: Path, n_missing: int) -> None:
     if fu:
         st.subheader("Stages")
         st.caption(
-            f"stopped: {fu.get('stopped')}; {fu.get('simulated')} run(s) simulated by the "
+            f"stopped: {fu.get('stopped')}; best confirmed within every limit: stage "
+            f"{fu.get('best_stage') or '–'}; {fu.get('simulated')} run(s) simulated by the "
             f"last call ({out_dir / 'followup.json'})"
         )
         st.dataframe(stage_table(fu, m), width="stretch", hide_index=True)
