@@ -151,9 +151,9 @@ def render(page: str, study: Any, out_dir: Path, n_missing: int) -> None:
         "on the constrained optimum, fitted on that region and confirmed, stage after stage "
         "until the optimum is interior, holds every force limit and stops moving, or no "
         "further gain is distinguishable from the seed-to-seed scatter, or the radius is at "
-        "its minimum (the same as `damperlab follow-up`); or points along the fitted surface's path of steepest descent "
-        "or its minimum ridge, simulated (`damperlab path`). Every run goes through the study's "
-        "run store."
+        "its minimum (the same as `damperlab follow-up`); or points along the fitted "
+        "surface's path of steepest descent or its minimum ridge, simulated (`damperlab "
+        "path`). Every run goes through the study's run store."
     )
     busy = any((j := state.job(n)) is not None and j.running for n in ("followup", "path"))
     with st.container(border=True):
