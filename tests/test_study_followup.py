@@ -272,6 +272,10 @@ def test_stop_reasons_in_their_order():
     # a stage at the minimum radius is the last one
     why = stop_reason([first, _stage(2, radius=0.1, confirmed=4.0)], "f", **kw)
     assert "radius reached its minimum" in why
+    # a stage without an optimum (its fit failed) is the last one: nothing to centre on
+    failed = _stage(2, confirmed=None)
+    failed.coded, failed.notes = None, ["f: singular fit"]
+    assert stop_reason([first, failed], "f", **kw) == "stage 2 has no optimum: f: singular fit"
     # converged comes first
     assert stop_reason([first, _stage(2, radius=0.1, converged=True)], "f", **kw) == "converged"
 

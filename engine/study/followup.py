@@ -28,7 +28,8 @@ repeat an earlier one is halved instead: an optimum on the study's bound), with 
 radius otherwise (a local model is closer), never below ``min_radius``.
 
 It stops (:func:`stop_reason`, checked after every stage from stage 2 on, in this order)
-when the stage is converged; when its fit of the minimized response is not significant
+when the stage is converged; when it has no optimum (its fit or optimizer failed); when
+its fit of the minimized response is not significant
 (the ANOVA's Model P-value above ``1 - confidence/100``: at this scale the response is
 noise to a quadratic, its optimum means nothing); when its confirmation holds every limit
 and its confirmed minimized response is not lower than the best confirmed one of the
@@ -462,13 +463,16 @@ def stop_reason(
     scatter: float | None,
     alpha: float,
 ) -> str:
-    """Why the follow-up stops after the last of ``stages`` ("" to go on): converged; the
+    """Why the follow-up stops after the last of ``stages`` ("" to go on): converged; no
+    optimum to centre the next stage on (its fit or its optimizer failed); the
     minimized ``response``'s fit not significant (Model P > ``alpha``); a confirmed
     ``response`` no lower than the earlier stages' best by more than ``scatter`` (both
     holding every limit); the radius at ``min_radius``. See the module docstring."""
     s = stages[-1]
     if s.converged:
         return "converged"
+    if s.coded is None:  # no fit or no optimum: nothing to centre a next stage on
+        return f"stage {s.stage} has no optimum: " + ("; ".join(s.notes) or "no fit")
     p = s.fit.get("P")
     if p is not None and math.isfinite(p) and p > alpha:
         return (
