@@ -130,12 +130,14 @@ def _least_squares(
     span = np.array([b[1] - b[0] for b in bounds], dtype=float)
     t = np.asarray(targets, dtype=float)
     n = len(bounds)
-    worst: dict[tuple[float, ...], float] = {}  # x -> worst |relative error|
+    # scaled point u -> worst |relative error| (keyed by u, so a point found here is
+    # looked up again exactly: lo + span * u is recomputed the same way everywhere)
+    worst: dict[tuple[float, ...], float] = {}
     cap = {"left": math.inf}  # evaluations this start may still spend
 
     def residuals(u: np.ndarray) -> np.ndarray:
         x = lo + span * np.asarray(u, dtype=float)
-        key = tuple(float(v) for v in x)
+        key = tuple(float(v) for v in u)
         if key not in worst:
             if cap["left"] <= 0:
                 raise _BudgetSpent
@@ -165,10 +167,10 @@ def _least_squares(
         except _BudgetSpent:
             mine = [k for k in worst if k not in before] or list(worst)
             best = min(mine, key=worst.__getitem__)
-            return np.clip((np.asarray(best) - lo) / span, 0.0, 1.0)
+            return np.array(best, dtype=float)
 
     def error_of(u: np.ndarray) -> float:
-        return worst.get(tuple(float(v) for v in lo + span * u), math.inf)
+        return worst.get(tuple(float(v) for v in u), math.inf)
 
     u0 = np.clip((np.asarray(start, dtype=float) - lo) / span, 0.0, 1.0)
     best = solve(u0)
