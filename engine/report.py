@@ -290,7 +290,7 @@ def write_tables(tables: dict[str, pd.DataFrame], out: Path) -> dict[str, Any]:
     csvs = []
     for name, df in tables.items():
         p = folder / f"{_slug(name)}.csv"
-        write_text_atomic(p, df.to_csv(index=False, float_format="%.10g"))
+        write_text_atomic(p, df.to_csv(index=False))  # full precision (shortest repr)
         csvs.append(p)
     from engine.xlsx import workbook_bytes
 
