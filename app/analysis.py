@@ -17,13 +17,21 @@ from app.files import parse_csv_upload
 
 
 def data_source_panel(page: str) -> None:
-    """Where the runs come from: the study or an uploaded CSV (with its factors)."""
+    """Where the runs come from: the study or an uploaded CSV (with its factors).
+
+    The panel is built only while it is open (a closed one costs the rerun nothing: no
+    uploader, factor table or table of runs to send and draw)."""
     runs = state.runs()
-    with st.expander(
+    panel = st.expander(
         "Data: "
         + (f"{len(runs)} runs from {state.runs_source()}" if runs is not None else "none yet"),
         expanded=runs is None,
-    ):
+        key=f"{page}.data_panel",
+        on_change="rerun",
+    )
+    if panel.open is False:
+        return
+    with panel:
         up = st.file_uploader(
             "Upload a table of runs (CSV: one column per factor in uncoded units, one per "
             "response; a PtType column marks cube points)",
@@ -118,13 +126,29 @@ def ready() -> tuple[pd.DataFrame, dict[str, Any]] | None:
     return runs, meta
 
 
-def fit_of(response: str) -> tuple[Any, list[Any]]:
-    """The fit of one response with its options (cached; raises DamperlabError)."""
-    runs, meta = state.runs(), state.runs_meta()
-    o = options_of(response)
+FIT_TABLE = "fit_table"  # session key: (runs digest, the runs that succeeded)
+
+
+def fit_table() -> tuple[str, pd.DataFrame]:
+    """The digest of the table of runs and its rows that succeeded (what every fit uses),
+    filtered once per table."""
+    digest = state.runs_digest()
+    got = st.session_state.get(FIT_TABLE)
+    if got is not None and got[0] == digest:
+        return got
+    runs = state.runs()
     ok = runs
     if "status" in runs.columns:
         ok = runs[runs["status"].astype(str).isin(["done", "ok", "True", "true"])]
+    st.session_state[FIT_TABLE] = (digest, ok)
+    return digest, ok
+
+
+def fit_of(response: str) -> tuple[Any, list[Any]]:
+    """The fit of one response with its options (cached; raises DamperlabError)."""
+    meta = state.runs_meta()
+    o = options_of(response)
+    digest, ok = fit_table()
     model = list(o["terms"]) if o.get("terms") else o["model"]
     if response in ok.columns:
         import numpy as np
@@ -136,6 +160,7 @@ def fit_of(response: str) -> tuple[Any, list[Any]]:
                 "nothing to fit; it is left out of the surfaces and the optimizer"
             )
     return services.fit(
+        digest,
         ok,
         response,
         services.factor_tuple(meta["factors"]),

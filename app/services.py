@@ -8,6 +8,8 @@ models). :func:`errors` turns a :class:`engine.errors.DamperlabError` into an
 
 from __future__ import annotations
 
+import itertools
+import weakref
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from typing import Any
@@ -180,24 +182,37 @@ def valve_curves(
 
 
 # ------------------------------------------------------------------ statistics
+def table_digest(table: pd.DataFrame) -> str:
+    """Digest of a table's content: column names, dtypes, index and values (hex, 32 chars)."""
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=16)
+    h.update(repr([(str(c), str(t)) for c, t in table.dtypes.items()]).encode())
+    h.update(pd.util.hash_pandas_object(table, index=True).to_numpy().tobytes())
+    return h.hexdigest()
+
+
 @st.cache_resource(max_entries=64, show_spinner=False)
 def fit(
-    table: pd.DataFrame,
+    digest: str,
+    _table: pd.DataFrame,
     response: str,
     factors: tuple[tuple[str, float, float], ...],
-    model: str = "quadratic",
+    model: str | list[str] = "quadratic",
     reduce: bool = False,
     alpha_to_remove: float = 0.1,
     confidence: float = 95.0,
     blocks: str | None = None,
 ) -> tuple[Any, list[Any]]:
-    """``engine.rsm.fit_rsm`` (and ``backward_eliminate``), cached.
+    """``engine.rsm.fit_rsm`` (and ``backward_eliminate``) of ``_table``, cached.
 
-    Returns the fit and the elimination steps (empty without ``reduce``).
+    ``digest`` (:func:`table_digest` of the table) stands for the table in the cache key:
+    the table itself is not hashed on every call. Returns the fit and the elimination
+    steps (empty without ``reduce``).
     """
     from engine.rsm import backward_eliminate, fit_rsm
 
-    data = table.dropna(subset=[response])
+    data = _table.dropna(subset=[response])
     res = fit_rsm(
         data,
         response,
@@ -269,23 +284,45 @@ def design_cube(design: Any) -> list[dict[str, Any]]:
 
 
 # ------------------------------------------------------------------ figures
+_TOKENS: dict[int, tuple[Any, int]] = {}  # id(fit) -> (weak reference to it, its number)
+_NUMBERS = itertools.count(1)
+
+
+def _number(obj: Any) -> int:
+    """A number for ``obj`` no other object gets while it lives (unlike its ``id``, which
+    a later object may reuse once this one is gone)."""
+    got = _TOKENS.get(id(obj))
+    if got is not None and got[0]() is obj:
+        return got[1]
+    n = next(_NUMBERS)
+    _TOKENS[id(obj)] = (weakref.ref(obj), n)
+    return n
+
+
 def fit_token(*fits: Any) -> str:
-    """A key for figures of these fits: the fits come from :func:`fit`'s cache, so the same
-    options give the same objects (their ids) while they are cached."""
-    return ",".join(f"{getattr(f, 'response', '')}#{id(f)}" for f in fits)
+    """A key for what is built from these fits: the fits come from :func:`fit`'s cache, so
+    the same options give the same objects while they are cached."""
+    return ",".join(f"{getattr(f, 'response', '')}#{_number(f)}" for f in fits)
 
 
-@st.cache_resource(max_entries=256, show_spinner=False)
-def _figure(kind: str, token: str, args: str, _build: Any) -> Any:
+@st.cache_resource(max_entries=512, show_spinner=False)
+def _derived(kind: str, token: str, args: str, _build: Any) -> Any:
     return _build()
 
 
-def figure(kind: str, fits: Sequence[Any], args: Any, build: Any) -> Any:
-    """``build()`` (a plotly figure of ``fits``), cached per fit and arguments.
+def derived(kind: str, fits: Sequence[Any], args: Any, build: Any) -> Any:
+    """``build()`` (a table, a text or a figure made from ``fits``), cached per fit and
+    arguments.
 
     ``args`` is anything with a stable ``repr`` (the hold values, the factor pair, ...):
-    switching back to a response or a view, or a rerun that changes nothing of the figure,
-    draws the figure without computing its grids again. The cached figure is shared:
-    never modify it after this call.
+    switching back to a response or a view, or a rerun that changes nothing of it, shows
+    it without building it again. The cached object is shared: never modify it.
     """
-    return _figure(kind, fit_token(*fits), repr(args), build)
+    return _derived(kind, fit_token(*fits), repr(args), build)
+
+
+def figure(kind: str, fits: Sequence[Any], args: Any, build: Any) -> Any:
+    """``build()`` (a plotly figure of ``fits``), cached per fit and arguments
+    (:func:`derived`): a figure's grids are computed once per fit, factor pair, hold
+    values and view. The cached figure is shared: never modify it after this call."""
+    return derived(kind, fits, args, build)

@@ -23,6 +23,7 @@ EDITOR_VERSION = "editor_version"  # bumps to re-create data editors after an ap
 RUNS = "runs"  # the table of runs the analysis pages use (pandas DataFrame) or None
 RUNS_SOURCE = "runs_source"  # where RUNS came from (text)
 RUNS_META = "runs_meta"  # {"factors": [{name, low, high, unit}], "responses": [...], ...}
+RUNS_DIGEST = "runs_digest"  # (the table of runs, the digest of its content)
 JOBS = "jobs"  # background jobs by name ("study", "nlp", "compare"): app.jobs.Job
 MESSAGES = "flash"  # messages to show once on the next run: [(kind, text)]
 INITIAL_FILE = "initial_file"  # study named on the command line (opened once)
@@ -129,6 +130,26 @@ def set_runs(table: Any, source: str, meta: dict[str, Any]) -> None:
 def runs() -> Any:
     """The table of runs (DataFrame) or None."""
     return st.session_state.get(RUNS)
+
+
+def runs_digest() -> str:
+    """Digest of the table of runs' content ("" without one): the key the fits are cached
+    under, so a rerun hashes a short string instead of the whole table.
+
+    Computed once per table: the table is kept beside its digest and compared by identity,
+    so a new table (whoever set it) gets its own digest.
+    """
+    table = runs()
+    if table is None:
+        return ""
+    got = st.session_state.get(RUNS_DIGEST)
+    if got is not None and got[0] is table:
+        return got[1]
+    from app.services import table_digest
+
+    digest = table_digest(table)
+    st.session_state[RUNS_DIGEST] = (table, digest)
+    return digest
 
 
 def runs_meta() -> dict[str, Any]:

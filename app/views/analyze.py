@@ -108,6 +108,23 @@ if fit is None:
 from engine import formats as F  # noqa: E402
 from engine.rsm.reduce import elimination_message, elimination_table  # noqa: E402
 
+
+def _tables(fit, steps) -> dict:
+    """MiniTab's tables of a fit, formatted once per fit (cached with it)."""
+    from engine.rsm.text import unusual_table
+
+    return {
+        "coef": F.coefficients_table(fit.coefficients),
+        "anova": F.anova_table(fit.anova),
+        "pure_error": bool(fit.anova["Source"].astype(str).str.contains("Pure Error").any()),
+        "equation": F.equation(response, fit.equation),
+        "unusual": unusual_table(fit),
+        "elimination": elimination_table(steps) if steps else None,
+    }
+
+
+out = services.derived("analyze.tables", [fit], len(steps), lambda: _tables(fit, steps))
+
 st.subheader(f"Response Surface Regression: {response} versus {', '.join(names)}")
 n_failed = len(runs) - fit.n
 st.caption(
@@ -121,7 +138,7 @@ if reduce:
     st.markdown("**Backward Elimination of Terms**")
     st.caption(f"α to remove = {alpha_rm:g}")
     if steps:
-        tables.show(elimination_table(steps), key=f"{PAGE}.elimination")
+        tables.show(out["elimination"], key=f"{PAGE}.elimination")
     st.markdown(elimination_message(steps, alpha_rm, markdown=True))
 
 ms = fit.model_summary
@@ -135,23 +152,21 @@ c[4].metric("PRESS", F.sig(ms["PRESS"]) or "*")
 c1, c2 = st.columns([1, 1.15])
 with c1:
     st.markdown("**Coded Coefficients**")
-    tables.show(F.coefficients_table(fit.coefficients), key=f"{PAGE}.coef")
+    tables.show(out["coef"], key=f"{PAGE}.coef")
 with c2:
     st.markdown("**Analysis of Variance**")
-    tables.show(F.anova_table(fit.anova), key=f"{PAGE}.anova")
-    if not any(fit.anova["Source"].astype(str).str.contains("Pure Error")):
+    tables.show(out["anova"], key=f"{PAGE}.anova")
+    if not out["pure_error"]:
         st.caption(
             "No pure error: the runs have no replicated settings with distinct responses "
             "(a deterministic simulation with one seed), so lack of fit cannot be tested."
         )
 
 st.markdown("**Regression Equation in Uncoded Units**")
-st.code(F.equation(response, fit.equation), language=None, wrap_lines=True)
+st.code(out["equation"], language=None, wrap_lines=True)
 
 # ------------------------------------------------------------------ figures
 from engine.figures import four_in_one, pareto_of_fit  # noqa: E402
-from engine.rsm.reduce import elimination_text  # noqa: E402
-from engine.rsm.text import fit_summary, unusual_table  # noqa: E402
 
 c1, c2 = st.columns(2)
 with c1, services.errors("Pareto chart"):
@@ -178,7 +193,7 @@ with c2, services.errors("Residual plots"):
     )
 
 st.markdown("**Fits and Diagnostics for Unusual Observations**")
-unusual = unusual_table(fit)
+unusual = out["unusual"]
 if len(unusual):
     tables.show(unusual.rename(columns={"": "Flag"}), key=f"{PAGE}.unusual")
     st.caption("R: large residual (|Std Resid| > 2); X: unusual X (high leverage).")
@@ -206,5 +221,19 @@ if st_pt is not None:
         f"Eigenvalues: {', '.join(F.sig(e) for e in st_pt.eigenvalues)}"
     )
 
-with st.expander("Session text (as MiniTab prints it)"):
-    st.code(fit_summary(fit, elimination_text(steps, alpha_rm) if reduce else ""), language=None)
+session = st.expander(
+    "Session text (as MiniTab prints it)", key=f"{PAGE}.session", on_change="rerun"
+)
+if session.open:  # built only while open
+
+    def _session_text() -> str:
+        from engine.rsm.reduce import elimination_text
+        from engine.rsm.text import fit_summary
+
+        return fit_summary(fit, elimination_text(steps, alpha_rm) if reduce else "")
+
+    with session:
+        st.code(
+            services.derived("analyze.session", [fit], (reduce, alpha_rm), _session_text),
+            language=None,
+        )

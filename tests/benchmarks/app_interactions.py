@@ -10,10 +10,16 @@ the shipped study from the Run page (or loads the stored runs when the folder al
 has them), then times each interaction from the widget change to the end of Streamlit's
 rerun: a MutationObserver on the app's ``data-test-script-state`` records when the page's
 running indicator goes away, and the time is the last "notRunning" after the change
-minus the moment just before it (fragment reruns count the same). Printed per
+minus the moment of the change (fragment reruns count the same). The moment of the
+change is the last click or key press the page received before its rerun started (the
+click on the option of a select box, not the one that opened its list; the Enter that
+commits a typed number; the arrow key that moves a slider), recorded by a listener in
+the page, so Playwright's own time to find and open a widget is not counted. Printed per
 interaction: the median of ``--repeat`` repetitions (and min, max), each repetition a
-real change (alternating between two values so nothing is a no-op). Target: every
-median under 0.5 s on an otherwise idle machine; the machine's load is printed too.
+real change (alternating between two values so nothing is a no-op). Opening Optimize is
+timed from the click in the navigation, coming from Surfaces each time (the way back is
+not timed). Target: every median under 0.5 s on an otherwise idle machine; the
+machine's load is printed too.
 """
 
 from __future__ import annotations
@@ -43,25 +49,40 @@ from test_app_browser import (  # noqa: E402
 
 OBSERVER = """() => {
   window.__runs = [];
+  window.__inputs = [];
   const app = document.querySelector("[data-testid='stApp']");
   new MutationObserver(() => {
     window.__runs.push([app.getAttribute("data-test-script-state"), performance.now()]);
   }).observe(app, {attributes: true, attributeFilter: ["data-test-script-state"]});
+  for (const kind of ["click", "keydown"]) {
+    window.addEventListener(kind, () => window.__inputs.push(performance.now()), true);
+  }
 }"""
 
 
+def change_moment(t_action: float, inputs: list[float], runs: list) -> float:
+    """The moment of the widget change (ms, the page's clock): the last click or key press
+    at or after ``t_action`` (when the action began) and before the first rerun started;
+    ``t_action`` itself when the page saw no such event."""
+    started = [t for s, t in runs if s == "running"]
+    first = min(started) if started else float("inf")
+    before = [t for t in inputs if t_action <= t <= first]
+    return max(before) if before else t_action
+
+
 def timed(page, action, quiet_ms: float = 400.0, timeout_s: float = 120.0) -> float:
-    """Seconds from just before ``action()`` to the last end of a rerun it caused."""
-    page.evaluate("() => { window.__runs = []; }")
-    t0 = page.evaluate("() => performance.now()")
+    """Seconds from the widget change ``action()`` makes to the last end of a rerun it caused."""
+    page.evaluate("() => { window.__runs = []; window.__inputs = []; }")
+    t_action = page.evaluate("() => performance.now()")
     action()
     deadline = time.time() + timeout_s
     while time.time() < deadline:
-        runs = page.evaluate("() => window.__runs")
-        now = page.evaluate("() => performance.now()")
+        runs, inputs, now = page.evaluate(
+            "() => [window.__runs, window.__inputs, performance.now()]"
+        )
         ends = [t for s, t in runs if s == "notRunning"]
         if runs and runs[-1][0] == "notRunning" and now - runs[-1][1] > quiet_ms:
-            return (max(ends) - t0) / 1000.0
+            return (max(ends) - change_moment(t_action, inputs, runs)) / 1000.0
         page.wait_for_timeout(50)
     raise TimeoutError("the rerun did not end")
 
@@ -99,14 +120,35 @@ def click_text(page, text: str):
     return lambda: page.get_by_text(text, exact=True).first.click()
 
 
-def bench(name: str, page, actions, repeat: int) -> float:
-    times = [timed(page, actions[i % len(actions)]) for i in range(repeat)]
+def bench(name: str, page, actions, repeat: int, before=None) -> float:
+    """Time ``repeat`` actions (cycling through ``actions``); ``before(page)``, untimed,
+    runs ahead of each one."""
+    times = []
+    for i in range(repeat):
+        if before is not None:
+            before(page)
+        times.append(timed(page, actions[i % len(actions)]))
     med = statistics.median(times)
     print(
         f"{name:48s} median {med:6.3f} s  (min {min(times):.3f}, max {max(times):.3f}, n={repeat})",
         flush=True,
     )
     return med
+
+
+def load_stored(page, attempts: int = 3) -> None:
+    """Press "Load stored results" until the sidebar counts the runs for analysis (a rerun
+    of the page, e.g. the held-force check finishing, can swallow the first click)."""
+    for attempt in range(attempts):
+        settle(page)
+        page.get_by_role("button", name="Load stored results").first.click()
+        try:
+            page.get_by_text("Runs for analysis").first.wait_for(timeout=20_000)
+            settle(page)
+            return
+        except Exception:
+            if attempt == attempts - 1:
+                raise
 
 
 def main() -> None:
@@ -134,8 +176,7 @@ def main() -> None:
             page.get_by_role("button", name=either).first.wait_for()
             stored = page.get_by_role("button", name="Load stored results")
             if stored.count():
-                stored.click()
-                settle(page)
+                load_stored(page)
             else:
                 page.get_by_role("button", name="Run the study").click()
                 page.get_by_text("The study finished").first.wait_for(timeout=900_000)
@@ -164,12 +205,12 @@ def main() -> None:
             bench("Surfaces: switch view", page, views, r)
 
             bench(
-                "Optimize: open the page",
+                "Optimize: open the page (from Surfaces)",
                 page,
-                [nav(page, "Optimize"), nav(page, "Surfaces")],
-                2 * r,
+                [nav(page, "Optimize")],
+                r,
+                before=lambda pg: goto_page(pg, "Surfaces"),
             )
-            goto_page(page, "Optimize")
             slider = page.get_by_role("slider").first
             slider.scroll_into_view_if_needed()
             moves = [lambda: slider.press("ArrowRight"), lambda: slider.press("ArrowLeft")]
