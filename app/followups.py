@@ -210,7 +210,7 @@ def section(page: str) -> None:
     """The section for the study of the Study page (nothing to follow without one)."""
     import streamlit as st
 
-    from app import runner, searches, services, state
+    from app import searches, services, state
 
     found = searches.stored_outcomes(state.study())
     if found is None:
@@ -220,7 +220,7 @@ def section(page: str) -> None:
     study, out_dir, _ = found
     status = None
     with services.errors("Reading the run store"):
-        status = runner.run_status(study, out_dir)
+        status = services.run_status(study, out_dir)  # cached until a run is written
     n_missing = 0 if status is None else int((status["Status"] == "to run").sum())
     render(page, study, out_dir, n_missing)
     if n_missing:

@@ -91,12 +91,13 @@ def stored_outcomes(draft: dict[str, Any]) -> tuple[Any, Path, dict[str, Any]] |
     draft is not a valid study."""
     from app import draft as drafts
     from app.runner import out_dir_of
+    from app.services import study_of
     from engine.study.search import load_outcomes
 
     if drafts.factor_problems(draft):
         return None
     try:
-        study = drafts.engine_study(draft, "study")
+        study = study_of(draft, "study")  # drafts.engine_study, cached per study text
     except DamperlabError:
         return None
     out = out_dir_of(study)

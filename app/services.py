@@ -12,6 +12,7 @@ import itertools
 import weakref
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -179,6 +180,94 @@ def valve_curves(
         curves[label] = (dp, char.flow(dp))
         knots[label] = {"Q1": (node.Q1, node.P1), "Q2/P2": (node.Q2, node.P2)}
     return curves, knots
+
+
+# ------------------------------------------------------------------ the study and its store
+def file_stamp(path: Path) -> tuple[int, int] | None:
+    """(mtime in ns, size) of a file, None when there is none: it changes when the file does."""
+    try:
+        st_ = path.stat()
+    except (OSError, ValueError):  # no such file, or not a path at all
+        return None
+    return (st_.st_mtime_ns, st_.st_size) if path.is_file() else None
+
+
+def _strings(value: Any) -> Iterator[str]:
+    """Every string inside nested dicts and lists."""
+    if isinstance(value, str):
+        yield value
+    elif isinstance(value, Mapping):
+        for v in value.values():
+            yield from _strings(v)
+    elif isinstance(value, (list, tuple)):
+        for v in value:
+            yield from _strings(v)
+
+
+def _files_stamp(draft: Mapping[str, Any], base_dir: Path) -> tuple[Any, ...]:
+    """Stamps of every file a study may name (a parameter file, a baseline, a calibration
+    file): each string of the draft that could be a path, resolved as the loader resolves
+    it (absolute, or against the studies folder or the working folder)."""
+    out = []
+    for value in dict.fromkeys(_strings(draft)):
+        if not value or len(value) > 400 or not any(c in value for c in "./\\"):
+            continue
+        p = Path(value)
+        where = [p] if p.is_absolute() else [base_dir / p, Path.cwd() / p]
+        out.append((value, tuple(file_stamp(w) for w in where)))
+    return tuple(out)
+
+
+@st.cache_resource(max_entries=16, show_spinner=False)
+def _parsed_study(text: str, source: str, base_dir: str, files: tuple[Any, ...]) -> Any:
+    from engine.study.spec import parse_study
+
+    return parse_study(text, source=source, base_dir=Path(base_dir))
+
+
+def study_of(draft: Mapping[str, Any], source: str = "study") -> Any:
+    """:func:`app.draft.engine_study` of the draft, cached per study text and the files it
+    names (a new parameter file, baseline or calibration file parses it again).
+
+    Raises
+    ------
+    StudyError
+        As :func:`app.draft.engine_study` (an error is not cached).
+    """
+    from app.draft import to_toml
+    from app.files import studies_dir
+
+    text = to_toml(dict(draft))
+    base = studies_dir()
+    return _parsed_study(text, source, str(base), _files_stamp(draft, base))
+
+
+def store_stamp(out_dir: Path) -> tuple[Any, ...]:
+    """Stamps of a study folder's run store (the database and its write-ahead log): they
+    change with every run written."""
+    out = Path(out_dir)
+    return tuple(file_stamp(out / n) for n in ("runs.sqlite", "runs.sqlite-wal"))
+
+
+@st.cache_resource(max_entries=16, show_spinner=False)
+def _store_status(token: str, out_dir: str, stamp: tuple[Any, ...], _study: Any) -> Any:
+    from app.runner import store_status
+
+    return store_status(_study, Path(out_dir))
+
+
+def store_status(study: Any, out_dir: Path) -> Any:
+    """:func:`app.runner.store_status` (the engine's ``study_status``), cached per study
+    object (those of :func:`study_of` are cached) and the store's stamps: planning the
+    study and reading the store happen again only when a run was written."""
+    return _store_status(fit_token(study), str(out_dir), store_stamp(out_dir), study)
+
+
+def run_status(study: Any, out_dir: Path, workers: int = 0) -> pd.DataFrame:
+    """:func:`app.runner.run_status` from the cached :func:`store_status`."""
+    from app.runner import status_table
+
+    return status_table(store_status(study, out_dir), workers)
 
 
 # ------------------------------------------------------------------ statistics

@@ -360,7 +360,7 @@ if found is None:
 nstudy, out_dir, stored = found
 status = None
 with services.errors("Reading the run store"):
-    status = runner.run_status(nstudy, out_dir)
+    status = services.run_status(nstudy, out_dir)
 n_missing = 0 if status is None else int((status["Status"] == "to run").sum())
 if status is not None and n_missing:
     st.info(
