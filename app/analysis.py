@@ -144,12 +144,45 @@ def fit_table() -> tuple[str, pd.DataFrame]:
     return digest, ok
 
 
+FITS = "fits_memo"  # session key: {fit key: (fit, steps) or the error}, of one table
+
+
 def fit_of(response: str) -> tuple[Any, list[Any]]:
-    """The fit of one response with its options (cached; raises DamperlabError)."""
+    """The fit of one response with its options (cached; raises DamperlabError).
+
+    Each fit is looked up once per table of runs and options in this session (a
+    dictionary, not the cache's hashing of its arguments on every rerun); the fits
+    themselves come from :func:`app.services.fit`, shared by every session.
+    """
     meta = state.runs_meta()
     o = options_of(response)
     digest, ok = fit_table()
     model = list(o["terms"]) if o.get("terms") else o["model"]
+    factors = services.factor_tuple(meta["factors"])
+    key = (
+        response,
+        factors,
+        tuple(model) if isinstance(model, list) else model,
+        bool(o["reduce"]),
+        float(o["alpha_to_remove"]),
+        float(o["confidence"]),
+        meta.get("blocks"),
+    )
+    memo = st.session_state.get(FITS)
+    if memo is None or memo.get("digest") != digest:
+        memo = st.session_state[FITS] = {"digest": digest}
+    if key not in memo:
+        try:
+            memo[key] = _fit(digest, ok, response, factors, model, o, meta.get("blocks"))
+        except Exception as exc:  # a failed fit fails the same way until its inputs change
+            memo[key] = exc
+    got = memo[key]
+    if isinstance(got, Exception):
+        raise got
+    return got
+
+
+def _fit(digest, ok, response, factors, model, o, blocks) -> tuple[Any, list[Any]]:
     if response in ok.columns:
         import numpy as np
 
@@ -163,12 +196,12 @@ def fit_of(response: str) -> tuple[Any, list[Any]]:
         digest,
         ok,
         response,
-        services.factor_tuple(meta["factors"]),
+        factors,
         model=model,
         reduce=bool(o["reduce"]),
         alpha_to_remove=float(o["alpha_to_remove"]),
         confidence=float(o["confidence"]),
-        blocks=meta.get("blocks"),
+        blocks=blocks,
     )
 
 

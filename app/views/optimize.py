@@ -214,7 +214,7 @@ else:
         if known and r not in known:
             continue  # the study optimizes its minimized response under the held forces
         if is_force:
-            base = base_vals.get(r, float(f.predict(centre)[0]))
+            base = base_vals[r] if r in base_vals else float(f.predict(centre)[0])
             lo, hi = known.get(r) or sorted((base - 0.05 * abs(base), base + 0.05 * abs(base)))
             rows.append(
                 {
