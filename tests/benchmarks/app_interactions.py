@@ -19,7 +19,9 @@ interaction: the median of ``--repeat`` repetitions (and min, max), each repetit
 real change (alternating between two values so nothing is a no-op). Opening Optimize is
 timed from the click in the navigation, coming from Surfaces each time (the way back is
 not timed). Target: every median under 0.5 s on an otherwise idle machine; the
-machine's load is printed too.
+machine's load is printed too, and beside each time the CPU seconds the server and the
+browser spent on the interaction (from /proc: what it costs whatever else the machine
+runs; on an idle two-core machine the time is about that much).
 """
 
 from __future__ import annotations
@@ -62,29 +64,78 @@ OBSERVER = """() => {
 
 def change_moment(t_action: float, inputs: list[float], runs: list) -> float:
     """The moment of the widget change (ms, the page's clock): the last click or key press
-    at or after ``t_action`` (when the action began) and before the first rerun started;
-    ``t_action`` itself when the page saw no such event."""
-    started = [t for s, t in runs if s == "running"]
+    at or after ``t_action`` (when the action began) and before the first rerun started
+    after it; ``t_action`` itself when the page saw no such event."""
+    started = [t for s, t in runs if s == "running" and t >= t_action]
     first = min(started) if started else float("inf")
     before = [t for t in inputs if t_action <= t <= first]
     return max(before) if before else t_action
 
 
-def timed(page, action, quiet_ms: float = 400.0, timeout_s: float = 120.0) -> float:
-    """Seconds from the widget change ``action()`` makes to the last end of a rerun it caused."""
+def cpu_seconds() -> float:
+    """CPU time (user + system, s) used so far by this process's descendants: the
+    Streamlit server, Playwright's driver and Chromium (Linux /proc; NaN elsewhere).
+
+    Unlike the wall time, the CPU an interaction costs hardly depends on what else the
+    machine runs: on an idle two-core machine the wall time is about this much (the
+    server's script run and the browser's drawing mostly follow each other)."""
+    try:
+        tick = os.sysconf("SC_CLK_TCK")
+        procs = {}
+        for d in Path("/proc").iterdir():
+            if d.name.isdigit():
+                try:
+                    f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+                except OSError:
+                    continue
+                procs[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tick)
+    except (OSError, ValueError):
+        return float("nan")
+    me, total, seen = os.getpid(), 0.0, set()
+    frontier = [me]
+    while frontier:
+        parent = frontier.pop()
+        for pid, (ppid, cpu) in procs.items():
+            if ppid == parent and pid not in seen:
+                seen.add(pid)
+                total += cpu
+                frontier.append(pid)
+    return total
+
+
+def timed(
+    page, action, quiet_ms: float = 400.0, timeout_s: float = 120.0, retry_s: float = 10.0
+) -> tuple[float, float]:
+    """Seconds from the widget change ``action()`` makes to the last end of a rerun it
+    caused, and the CPU seconds the server and the browser used meanwhile.
+
+    A change the page did not take (no rerun started within ``retry_s``: on a busy machine
+    a click can land while the widget is being drawn again) is made again, twice at most;
+    the time counts from the change that started the rerun.
+    """
     page.evaluate("() => { window.__runs = []; window.__inputs = []; }")
     t_action = page.evaluate("() => performance.now()")
+    cpu0 = cpu_seconds()
     action()
-    deadline = time.time() + timeout_s
+    tries = 1
+    started = time.time()
+    deadline = started + timeout_s
+    runs: list = []
     while time.time() < deadline:
         runs, inputs, now = page.evaluate(
             "() => [window.__runs, window.__inputs, performance.now()]"
         )
-        ends = [t for s, t in runs if s == "notRunning"]
-        if runs and runs[-1][0] == "notRunning" and now - runs[-1][1] > quiet_ms:
-            return (max(ends) - change_moment(t_action, inputs, runs)) / 1000.0
+        change = change_moment(t_action, inputs, runs)
+        ends = [t for s, t in runs if s == "notRunning" and t > change]
+        if ends and runs[-1][0] == "notRunning" and now - runs[-1][1] > quiet_ms:
+            return (max(ends) - change) / 1000.0, cpu_seconds() - cpu0
+        if not ends and time.time() - started > retry_s and tries < 3:
+            t_action = page.evaluate("() => performance.now()")
+            action()
+            tries += 1
+            started = time.time()
         page.wait_for_timeout(50)
-    raise TimeoutError("the rerun did not end")
+    raise TimeoutError(f"the rerun did not end (tries {tries}, states {runs[-5:]})")
 
 
 def choose(page, label: str, option: str) -> None:
@@ -122,15 +173,19 @@ def click_text(page, text: str):
 
 def bench(name: str, page, actions, repeat: int, before=None) -> float:
     """Time ``repeat`` actions (cycling through ``actions``); ``before(page)``, untimed,
-    runs ahead of each one."""
-    times = []
+    runs ahead of each one. Prints the median wall time (min, max) and the median CPU
+    seconds of the server and the browser (the polling included)."""
+    times, cpus = [], []
     for i in range(repeat):
         if before is not None:
             before(page)
-        times.append(timed(page, actions[i % len(actions)]))
+        t, c = timed(page, actions[i % len(actions)])
+        times.append(t)
+        cpus.append(c)
     med = statistics.median(times)
     print(
-        f"{name:48s} median {med:6.3f} s  (min {min(times):.3f}, max {max(times):.3f}, n={repeat})",
+        f"{name:46s} median {med:6.3f} s  (min {min(times):.3f}, max {max(times):.3f}, "
+        f"n={repeat}); CPU {statistics.median(cpus):.2f} s",
         flush=True,
     )
     return med
