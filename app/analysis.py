@@ -100,12 +100,28 @@ def data_source_panel(page: str) -> None:
         st.dataframe(runs, hide_index=True, width="stretch", height=220)
 
 
+def screening_runs() -> bool:
+    """True when the table of runs is a screening study's, loaded on the Run page."""
+    from app import runner
+
+    res = runner.study_result()
+    return (
+        res is not None
+        and getattr(res, "screening", None) is not None
+        and state.runs_meta().get("study") == res.study.name
+    )
+
+
 def options_of(response: str) -> dict[str, Any]:
-    """Model options of a response (model, terms, reduce, alpha, confidence)."""
+    """Model options of a response (model, terms, reduce, alpha, confidence).
+
+    The first model is the full quadratic, or for a screening study's runs the linear
+    one (main effects: what a two-level screening design estimates, as MiniTab fits
+    it), so Surfaces and Optimize have a fit to show."""
     key = state.wkey("analysis", f"opts.{response}")
     if key not in st.session_state:
         st.session_state[key] = {
-            "model": "quadratic",
+            "model": "linear" if screening_runs() else "quadratic",
             "terms": None,
             "reduce": False,
             "alpha_to_remove": 0.10,

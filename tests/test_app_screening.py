@@ -155,3 +155,34 @@ def test_the_shipped_screening_study_opens_without_a_goal(app_env, monkeypatch):
     assert any("The study is valid: 37 design runs" in s.value for s in at.success)
     at.checkbox(key="w:study.screen_goal").check().run()  # asking for an optimum adds a goal
     assert at.session_state["study"]["goals"]["minimize"] == "vibration"
+
+
+def test_a_screening_studys_runs_get_a_linear_fit_on_surfaces_and_optimize(app_env):
+    """A two-level screening design cannot estimate the quadratic model: the first model
+    of its responses is the linear one, so Surfaces and Optimize have fits to show."""
+    out = app_env / "out" / "ff"
+    out.mkdir(parents=True)
+    a = _analysis(out)
+    at = new_app().run()
+    at.session_state["runs"] = a.fit_frame().copy()
+    at.session_state["runs_meta"] = {
+        "factors": [
+            {"name": n, "low": lo, "high": hi, "unit": ""}
+            for n, (lo, hi) in a.study.coded_levels().items()
+        ],
+        "responses": ["Fc", "Fr"],
+        "blocks": None,
+        "study": "ff",
+        "out_dir": str(out),
+    }
+    at.session_state["runs_source"] = "study ff"
+    at.session_state["study_result"] = a
+    at.switch_page("views/surfaces.py").run()
+    assert errors(at) == []
+    assert at.session_state["w:analysis.opts.Fc"]["model"] == "linear"
+    assert any("screening study" in c.value for c in at.caption)
+    assert len(charts(at)) == 1
+    at.switch_page("views/optimize.py").run()
+    assert errors(at) == []
+    titles = [json.loads(c.proto.spec)["layout"]["title"]["text"] for c in charts(at)]
+    assert any("Optimization Plot" in t for t in titles), titles

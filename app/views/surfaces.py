@@ -23,6 +23,11 @@ fits = analysis.all_fits()
 if not fits:
     st.error("No response could be fitted: open Analyze to see why and change the model.")
     st.stop()
+if analysis.screening_runs():
+    st.caption(
+        "A screening study's runs: each response's first model is the linear one (main "
+        "effects, what the screening design estimates); change it on Analyze."
+    )
 responses = list(fits)
 response = st.selectbox("Response", responses, key=state.seeded(PAGE, "response", responses[0]))
 if response not in fits:
