@@ -103,6 +103,20 @@ def cpu_seconds() -> float:
     return total
 
 
+IDLE = {"cpu_per_s": 0.0}  # CPU seconds per second that watching an idle page costs
+
+
+def measure_idle(page, seconds: float = 3.0) -> float:
+    """CPU seconds per second the server, the driver and the browser spend while this
+    script polls a page that does nothing (subtracted from each interaction's CPU)."""
+    cpu0, t0 = cpu_seconds(), time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        page.evaluate("() => [window.__runs, window.__inputs, performance.now()]")
+        page.wait_for_timeout(50)
+    IDLE["cpu_per_s"] = (cpu_seconds() - cpu0) / (time.perf_counter() - t0)
+    return IDLE["cpu_per_s"]
+
+
 def timed(
     page, action, quiet_ms: float = 400.0, timeout_s: float = 120.0, retry_s: float = 10.0
 ) -> tuple[float, float]:
@@ -115,7 +129,7 @@ def timed(
     """
     page.evaluate("() => { window.__runs = []; window.__inputs = []; }")
     t_action = page.evaluate("() => performance.now()")
-    cpu0 = cpu_seconds()
+    cpu0, wall0 = cpu_seconds(), time.perf_counter()
     action()
     tries = 1
     started = time.time()
@@ -128,7 +142,8 @@ def timed(
         change = change_moment(t_action, inputs, runs)
         ends = [t for s, t in runs if s == "notRunning" and t > change]
         if ends and runs[-1][0] == "notRunning" and now - runs[-1][1] > quiet_ms:
-            return (max(ends) - change) / 1000.0, cpu_seconds() - cpu0
+            cpu = cpu_seconds() - cpu0 - IDLE["cpu_per_s"] * (time.perf_counter() - wall0)
+            return (max(ends) - change) / 1000.0, cpu
         if not ends and time.time() - started > retry_s and tries < 3:
             t_action = page.evaluate("() => performance.now()")
             action()
@@ -174,7 +189,7 @@ def click_text(page, text: str):
 def bench(name: str, page, actions, repeat: int, before=None) -> float:
     """Time ``repeat`` actions (cycling through ``actions``); ``before(page)``, untimed,
     runs ahead of each one. Prints the median wall time (min, max) and the median CPU
-    seconds of the server and the browser (the polling included)."""
+    seconds of the server and the browser (less what watching an idle page costs)."""
     times, cpus = [], []
     for i in range(repeat):
         if before is not None:
@@ -238,6 +253,8 @@ def main() -> None:
                 settle(page)
             page.evaluate(OBSERVER)
             r = args.repeat
+            idle = measure_idle(page)
+            print(f"watching an idle page costs {idle:.3f} CPU s/s (subtracted)", flush=True)
 
             goto_page(page, "Analyze")
             responses = [pick(page, "Response", "Fc_0.3"), pick(page, "Response", "vibration")]
