@@ -56,6 +56,10 @@ OBSERVER = """() => {
   new MutationObserver(() => {
     window.__runs.push([app.getAttribute("data-test-script-state"), performance.now()]);
   }).observe(app, {attributes: true, attributeFilter: ["data-test-script-state"]});
+  window.__dom = [];
+  new MutationObserver(() => window.__dom.push(performance.now())).observe(
+    document.querySelector("[data-testid='stMain']") || app,
+    {childList: true, subtree: true, attributes: true, characterData: true});
   for (const kind of ["click", "keydown"]) {
     window.addEventListener(kind, () => window.__inputs.push(performance.now()), true);
   }
@@ -103,6 +107,7 @@ def cpu_seconds() -> float:
     return total
 
 
+FRAMES: list[float] = []  # when each websocket message from the server arrived (perf_counter)
 IDLE = {"cpu_per_s": 0.0}  # CPU seconds per second that watching an idle page costs
 
 
@@ -127,7 +132,7 @@ def timed(
     a click can land while the widget is being drawn again) is made again, twice at most;
     the time counts from the change that started the rerun.
     """
-    page.evaluate("() => { window.__runs = []; window.__inputs = []; }")
+    page.evaluate("() => { window.__runs = []; window.__inputs = []; window.__dom = []; }")
     t_action = page.evaluate("() => performance.now()")
     cpu0, wall0 = cpu_seconds(), time.perf_counter()
     action()
@@ -136,20 +141,36 @@ def timed(
     deadline = started + timeout_s
     runs: list = []
     while time.time() < deadline:
-        runs, inputs, now = page.evaluate(
-            "() => [window.__runs, window.__inputs, performance.now()]"
+        runs, inputs, dom, now = page.evaluate(
+            "() => [window.__runs, window.__inputs, window.__dom, performance.now()]"
         )
         change = change_moment(t_action, inputs, runs)
         ends = [t for s, t in runs if s == "notRunning" and t > change]
         if ends and runs[-1][0] == "notRunning" and now - runs[-1][1] > quiet_ms:
-            cpu = cpu_seconds() - cpu0 - IDLE["cpu_per_s"] * (time.perf_counter() - wall0)
-            return (max(ends) - change) / 1000.0, cpu
-        if not ends and time.time() - started > retry_s and tries < 3:
+            end = max(ends)
+        elif (
+            not ends
+            and time.time() - started > 1.5
+            and any(t > wall0 for t in FRAMES)
+            and [t for t in dom if t > change]
+        ):
+            # a rerun so short that the page never showed it running (a fragment's): the
+            # server sent its messages, and it ended with the last change it made to the page
+            end = max(dom)
+            if now - end < quiet_ms:
+                page.wait_for_timeout(50)
+                continue
+        elif not ends and time.time() - started > retry_s and tries < 3:
             t_action = page.evaluate("() => performance.now()")
             action()
             tries += 1
             started = time.time()
-        page.wait_for_timeout(50)
+            continue
+        else:
+            page.wait_for_timeout(50)
+            continue
+        cpu = cpu_seconds() - cpu0 - IDLE["cpu_per_s"] * (time.perf_counter() - wall0)
+        return (end - change) / 1000.0, cpu
     raise TimeoutError(f"the rerun did not end (tries {tries}, states {runs[-5:]})")
 
 
@@ -239,6 +260,10 @@ def main() -> None:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
             page = browser.new_page(viewport={"width": 1400, "height": 900})
             page.set_default_timeout(120_000)
+            page.on(
+                "websocket",
+                lambda ws: ws.on("framereceived", lambda _: FRAMES.append(time.perf_counter())),
+            )
             page.goto(f"http://127.0.0.1:{port}/")
             settle(page)
             goto_page(page, "Run")
