@@ -17,13 +17,21 @@ from app.files import parse_csv_upload
 
 
 def data_source_panel(page: str) -> None:
-    """Where the runs come from: the study or an uploaded CSV (with its factors)."""
+    """Where the runs come from: the study or an uploaded CSV (with its factors).
+
+    The panel is built only while it is open (a closed one costs the rerun nothing: no
+    uploader, factor table or table of runs to send and draw)."""
     runs = state.runs()
-    with st.expander(
+    panel = st.expander(
         "Data: "
         + (f"{len(runs)} runs from {state.runs_source()}" if runs is not None else "none yet"),
         expanded=runs is None,
-    ):
+        key=f"{page}.data_panel",
+        on_change="rerun",
+    )
+    if panel.open is False:
+        return
+    with panel:
         up = st.file_uploader(
             "Upload a table of runs (CSV: one column per factor in uncoded units, one per "
             "response; a PtType column marks cube points)",
@@ -92,12 +100,28 @@ def data_source_panel(page: str) -> None:
         st.dataframe(runs, hide_index=True, width="stretch", height=220)
 
 
+def screening_runs() -> bool:
+    """True when the table of runs is a screening study's, loaded on the Run page."""
+    from app import runner
+
+    res = runner.study_result()
+    return (
+        res is not None
+        and getattr(res, "screening", None) is not None
+        and state.runs_meta().get("study") == res.study.name
+    )
+
+
 def options_of(response: str) -> dict[str, Any]:
-    """Model options of a response (model, terms, reduce, alpha, confidence)."""
+    """Model options of a response (model, terms, reduce, alpha, confidence).
+
+    The first model is the full quadratic, or for a screening study's runs the linear
+    one (main effects: what a two-level screening design estimates, as MiniTab fits
+    it), so Surfaces and Optimize have a fit to show."""
     key = state.wkey("analysis", f"opts.{response}")
     if key not in st.session_state:
         st.session_state[key] = {
-            "model": "quadratic",
+            "model": "linear" if screening_runs() else "quadratic",
             "terms": None,
             "reduce": False,
             "alpha_to_remove": 0.10,
@@ -118,14 +142,63 @@ def ready() -> tuple[pd.DataFrame, dict[str, Any]] | None:
     return runs, meta
 
 
-def fit_of(response: str) -> tuple[Any, list[Any]]:
-    """The fit of one response with its options (cached; raises DamperlabError)."""
-    runs, meta = state.runs(), state.runs_meta()
-    o = options_of(response)
+FIT_TABLE = "fit_table"  # session key: (runs digest, the runs that succeeded)
+
+
+def fit_table() -> tuple[str, pd.DataFrame]:
+    """The digest of the table of runs and its rows that succeeded (what every fit uses),
+    filtered once per table."""
+    digest = state.runs_digest()
+    got = st.session_state.get(FIT_TABLE)
+    if got is not None and got[0] == digest:
+        return got
+    runs = state.runs()
     ok = runs
     if "status" in runs.columns:
         ok = runs[runs["status"].astype(str).isin(["done", "ok", "True", "true"])]
+    st.session_state[FIT_TABLE] = (digest, ok)
+    return digest, ok
+
+
+FITS = "fits_memo"  # session key: {fit key: (fit, steps) or the error}, of one table
+
+
+def fit_of(response: str) -> tuple[Any, list[Any]]:
+    """The fit of one response with its options (cached; raises DamperlabError).
+
+    Each fit is looked up once per table of runs and options in this session (a
+    dictionary, not the cache's hashing of its arguments on every rerun); the fits
+    themselves come from :func:`app.services.fit`, shared by every session.
+    """
+    meta = state.runs_meta()
+    o = options_of(response)
+    digest, ok = fit_table()
     model = list(o["terms"]) if o.get("terms") else o["model"]
+    factors = services.factor_tuple(meta["factors"])
+    key = (
+        response,
+        factors,
+        tuple(model) if isinstance(model, list) else model,
+        bool(o["reduce"]),
+        float(o["alpha_to_remove"]),
+        float(o["confidence"]),
+        meta.get("blocks"),
+    )
+    memo = st.session_state.get(FITS)
+    if memo is None or memo.get("digest") != digest:
+        memo = st.session_state[FITS] = {"digest": digest}
+    if key not in memo:
+        try:
+            memo[key] = _fit(digest, ok, response, factors, model, o, meta.get("blocks"))
+        except Exception as exc:  # a failed fit fails the same way until its inputs change
+            memo[key] = exc
+    got = memo[key]
+    if isinstance(got, Exception):
+        raise got
+    return got
+
+
+def _fit(digest, ok, response, factors, model, o, blocks) -> tuple[Any, list[Any]]:
     if response in ok.columns:
         import numpy as np
 
@@ -136,14 +209,15 @@ def fit_of(response: str) -> tuple[Any, list[Any]]:
                 "nothing to fit; it is left out of the surfaces and the optimizer"
             )
     return services.fit(
+        digest,
         ok,
         response,
-        services.factor_tuple(meta["factors"]),
+        factors,
         model=model,
         reduce=bool(o["reduce"]),
         alpha_to_remove=float(o["alpha_to_remove"]),
         confidence=float(o["confidence"]),
-        blocks=meta.get("blocks"),
+        blocks=blocks,
     )
 
 

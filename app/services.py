@@ -8,8 +8,11 @@ models). :func:`errors` turns a :class:`engine.errors.DamperlabError` into an
 
 from __future__ import annotations
 
+import itertools
+import weakref
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -179,25 +182,126 @@ def valve_curves(
     return curves, knots
 
 
+# ------------------------------------------------------------------ the study and its store
+def file_stamp(path: Path) -> tuple[int, int] | None:
+    """(mtime in ns, size) of a file, None when there is none: it changes when the file does."""
+    try:
+        st_ = path.stat()
+    except (OSError, ValueError):  # no such file, or not a path at all
+        return None
+    return (st_.st_mtime_ns, st_.st_size) if path.is_file() else None
+
+
+def _strings(value: Any) -> Iterator[str]:
+    """Every string inside nested dicts and lists."""
+    if isinstance(value, str):
+        yield value
+    elif isinstance(value, Mapping):
+        for v in value.values():
+            yield from _strings(v)
+    elif isinstance(value, (list, tuple)):
+        for v in value:
+            yield from _strings(v)
+
+
+def _files_stamp(draft: Mapping[str, Any], base_dir: Path) -> tuple[Any, ...]:
+    """Stamps of every file a study may name (a parameter file, a baseline, a calibration
+    file): each string of the draft that could be a path, resolved as the loader resolves
+    it (absolute, or against the studies folder or the working folder)."""
+    out = []
+    for value in dict.fromkeys(_strings(draft)):
+        if not value or len(value) > 400 or not any(c in value for c in "./\\"):
+            continue
+        p = Path(value)
+        where = [p] if p.is_absolute() else [base_dir / p, Path.cwd() / p]
+        out.append((value, tuple(file_stamp(w) for w in where)))
+    return tuple(out)
+
+
+@st.cache_resource(max_entries=16, show_spinner=False)
+def _parsed_study(text: str, source: str, base_dir: str, files: tuple[Any, ...]) -> Any:
+    from engine.study.spec import parse_study
+
+    return parse_study(text, source=source, base_dir=Path(base_dir))
+
+
+def study_of(draft: Mapping[str, Any], source: str = "study") -> Any:
+    """:func:`app.draft.engine_study` of the draft, cached per study text and the files it
+    names (a new parameter file, baseline or calibration file parses it again).
+
+    Raises
+    ------
+    StudyError
+        As :func:`app.draft.engine_study` (an error is not cached).
+    """
+    from app.draft import to_toml
+    from app.files import studies_dir
+
+    text = to_toml(dict(draft))
+    base = studies_dir()
+    return _parsed_study(text, source, str(base), _files_stamp(draft, base))
+
+
+def store_stamp(out_dir: Path) -> tuple[Any, ...]:
+    """Stamps of a study folder's run store (the database and its write-ahead log): they
+    change with every run written."""
+    out = Path(out_dir)
+    return tuple(file_stamp(out / n) for n in ("runs.sqlite", "runs.sqlite-wal"))
+
+
+@st.cache_resource(max_entries=16, show_spinner=False)
+def _store_status(token: str, out_dir: str, stamp: tuple[Any, ...], _study: Any) -> Any:
+    from app.runner import store_status
+
+    return store_status(_study, Path(out_dir))
+
+
+def store_status(study: Any, out_dir: Path) -> Any:
+    """:func:`app.runner.store_status` (the engine's ``study_status``), cached per study
+    object (those of :func:`study_of` are cached) and the store's stamps: planning the
+    study and reading the store happen again only when a run was written."""
+    return _store_status(fit_token(study), str(out_dir), store_stamp(out_dir), study)
+
+
+def run_status(study: Any, out_dir: Path, workers: int = 0) -> pd.DataFrame:
+    """:func:`app.runner.run_status` from the cached :func:`store_status`."""
+    from app.runner import status_table
+
+    return status_table(store_status(study, out_dir), workers)
+
+
 # ------------------------------------------------------------------ statistics
+def table_digest(table: pd.DataFrame) -> str:
+    """Digest of a table's content: column names, dtypes, index and values (hex, 32 chars)."""
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=16)
+    h.update(repr([(str(c), str(t)) for c, t in table.dtypes.items()]).encode())
+    h.update(pd.util.hash_pandas_object(table, index=True).to_numpy().tobytes())
+    return h.hexdigest()
+
+
 @st.cache_resource(max_entries=64, show_spinner=False)
 def fit(
-    table: pd.DataFrame,
+    digest: str,
+    _table: pd.DataFrame,
     response: str,
     factors: tuple[tuple[str, float, float], ...],
-    model: str = "quadratic",
+    model: str | list[str] = "quadratic",
     reduce: bool = False,
     alpha_to_remove: float = 0.1,
     confidence: float = 95.0,
     blocks: str | None = None,
 ) -> tuple[Any, list[Any]]:
-    """``engine.rsm.fit_rsm`` (and ``backward_eliminate``), cached.
+    """``engine.rsm.fit_rsm`` (and ``backward_eliminate``) of ``_table``, cached.
 
-    Returns the fit and the elimination steps (empty without ``reduce``).
+    ``digest`` (:func:`table_digest` of the table) stands for the table in the cache key:
+    the table itself is not hashed on every call. Returns the fit and the elimination
+    steps (empty without ``reduce``).
     """
     from engine.rsm import backward_eliminate, fit_rsm
 
-    data = table.dropna(subset=[response])
+    data = _table.dropna(subset=[response])
     res = fit_rsm(
         data,
         response,
@@ -269,23 +373,45 @@ def design_cube(design: Any) -> list[dict[str, Any]]:
 
 
 # ------------------------------------------------------------------ figures
+_TOKENS: dict[int, tuple[Any, int]] = {}  # id(fit) -> (weak reference to it, its number)
+_NUMBERS = itertools.count(1)
+
+
+def _number(obj: Any) -> int:
+    """A number for ``obj`` no other object gets while it lives (unlike its ``id``, which
+    a later object may reuse once this one is gone)."""
+    got = _TOKENS.get(id(obj))
+    if got is not None and got[0]() is obj:
+        return got[1]
+    n = next(_NUMBERS)
+    _TOKENS[id(obj)] = (weakref.ref(obj), n)
+    return n
+
+
 def fit_token(*fits: Any) -> str:
-    """A key for figures of these fits: the fits come from :func:`fit`'s cache, so the same
-    options give the same objects (their ids) while they are cached."""
-    return ",".join(f"{getattr(f, 'response', '')}#{id(f)}" for f in fits)
+    """A key for what is built from these fits: the fits come from :func:`fit`'s cache, so
+    the same options give the same objects while they are cached."""
+    return ",".join(f"{getattr(f, 'response', '')}#{_number(f)}" for f in fits)
 
 
-@st.cache_resource(max_entries=256, show_spinner=False)
-def _figure(kind: str, token: str, args: str, _build: Any) -> Any:
+@st.cache_resource(max_entries=512, show_spinner=False)
+def _derived(kind: str, token: str, args: str, _build: Any) -> Any:
     return _build()
 
 
-def figure(kind: str, fits: Sequence[Any], args: Any, build: Any) -> Any:
-    """``build()`` (a plotly figure of ``fits``), cached per fit and arguments.
+def derived(kind: str, fits: Sequence[Any], args: Any, build: Any) -> Any:
+    """``build()`` (a table, a text or a figure made from ``fits``), cached per fit and
+    arguments.
 
     ``args`` is anything with a stable ``repr`` (the hold values, the factor pair, ...):
-    switching back to a response or a view, or a rerun that changes nothing of the figure,
-    draws the figure without computing its grids again. The cached figure is shared:
-    never modify it after this call.
+    switching back to a response or a view, or a rerun that changes nothing of it, shows
+    it without building it again. The cached object is shared: never modify it.
     """
-    return _figure(kind, fit_token(*fits), repr(args), build)
+    return _derived(kind, fit_token(*fits), repr(args), build)
+
+
+def figure(kind: str, fits: Sequence[Any], args: Any, build: Any) -> Any:
+    """``build()`` (a plotly figure of ``fits``), cached per fit and arguments
+    (:func:`derived`): a figure's grids are computed once per fit, factor pair, hold
+    values and view. The cached figure is shared: never modify it after this call."""
+    return derived(kind, fits, args, build)

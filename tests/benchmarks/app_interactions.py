@@ -10,10 +10,18 @@ the shipped study from the Run page (or loads the stored runs when the folder al
 has them), then times each interaction from the widget change to the end of Streamlit's
 rerun: a MutationObserver on the app's ``data-test-script-state`` records when the page's
 running indicator goes away, and the time is the last "notRunning" after the change
-minus the moment just before it (fragment reruns count the same). Printed per
+minus the moment of the change (fragment reruns count the same). The moment of the
+change is the last click or key press the page received before its rerun started (the
+click on the option of a select box, not the one that opened its list; the Enter that
+commits a typed number; the arrow key that moves a slider), recorded by a listener in
+the page, so Playwright's own time to find and open a widget is not counted. Printed per
 interaction: the median of ``--repeat`` repetitions (and min, max), each repetition a
-real change (alternating between two values so nothing is a no-op). Target: every
-median under 0.5 s on an otherwise idle machine; the machine's load is printed too.
+real change (alternating between two values so nothing is a no-op). Opening Optimize is
+timed from the click in the navigation, coming from Surfaces each time (the way back is
+not timed). Target: every median under 0.5 s on an otherwise idle machine; the
+machine's load is printed too, and beside each time the CPU seconds the server and the
+browser spent on the interaction (from /proc: what it costs whatever else the machine
+runs; on an idle two-core machine the time is about that much).
 """
 
 from __future__ import annotations
@@ -43,27 +51,127 @@ from test_app_browser import (  # noqa: E402
 
 OBSERVER = """() => {
   window.__runs = [];
+  window.__inputs = [];
   const app = document.querySelector("[data-testid='stApp']");
   new MutationObserver(() => {
     window.__runs.push([app.getAttribute("data-test-script-state"), performance.now()]);
   }).observe(app, {attributes: true, attributeFilter: ["data-test-script-state"]});
+  window.__dom = [];
+  new MutationObserver(() => window.__dom.push(performance.now())).observe(
+    document.querySelector("[data-testid='stMain']") || app,
+    {childList: true, subtree: true, attributes: true, characterData: true});
+  for (const kind of ["click", "keydown"]) {
+    window.addEventListener(kind, () => window.__inputs.push(performance.now()), true);
+  }
 }"""
 
 
-def timed(page, action, quiet_ms: float = 400.0, timeout_s: float = 120.0) -> float:
-    """Seconds from just before ``action()`` to the last end of a rerun it caused."""
-    page.evaluate("() => { window.__runs = []; }")
-    t0 = page.evaluate("() => performance.now()")
-    action()
-    deadline = time.time() + timeout_s
-    while time.time() < deadline:
-        runs = page.evaluate("() => window.__runs")
-        now = page.evaluate("() => performance.now()")
-        ends = [t for s, t in runs if s == "notRunning"]
-        if runs and runs[-1][0] == "notRunning" and now - runs[-1][1] > quiet_ms:
-            return (max(ends) - t0) / 1000.0
+def change_moment(t_action: float, inputs: list[float], runs: list) -> float:
+    """The moment of the widget change (ms, the page's clock): the last click or key press
+    at or after ``t_action`` (when the action began) and before the first rerun started
+    after it; ``t_action`` itself when the page saw no such event."""
+    started = [t for s, t in runs if s == "running" and t >= t_action]
+    first = min(started) if started else float("inf")
+    before = [t for t in inputs if t_action <= t <= first]
+    return max(before) if before else t_action
+
+
+def cpu_seconds() -> float:
+    """CPU time (user + system, s) used so far by this process's descendants: the
+    Streamlit server, Playwright's driver and Chromium (Linux /proc; NaN elsewhere).
+
+    Unlike the wall time, the CPU an interaction costs hardly depends on what else the
+    machine runs: on an idle two-core machine the wall time is about this much (the
+    server's script run and the browser's drawing mostly follow each other)."""
+    try:
+        tick = os.sysconf("SC_CLK_TCK")
+        procs = {}
+        for d in Path("/proc").iterdir():
+            if d.name.isdigit():
+                try:
+                    f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+                except OSError:
+                    continue
+                procs[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tick)
+    except (OSError, ValueError):
+        return float("nan")
+    me, total, seen = os.getpid(), 0.0, set()
+    frontier = [me]
+    while frontier:
+        parent = frontier.pop()
+        for pid, (ppid, cpu) in procs.items():
+            if ppid == parent and pid not in seen:
+                seen.add(pid)
+                total += cpu
+                frontier.append(pid)
+    return total
+
+
+FRAMES: list[float] = []  # when each websocket message from the server arrived (perf_counter)
+IDLE = {"cpu_per_s": 0.0}  # CPU seconds per second that watching an idle page costs
+
+
+def measure_idle(page, seconds: float = 3.0) -> float:
+    """CPU seconds per second the server, the driver and the browser spend while this
+    script polls a page that does nothing (subtracted from each interaction's CPU)."""
+    cpu0, t0 = cpu_seconds(), time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        page.evaluate("() => [window.__runs, window.__inputs, performance.now()]")
         page.wait_for_timeout(50)
-    raise TimeoutError("the rerun did not end")
+    IDLE["cpu_per_s"] = (cpu_seconds() - cpu0) / (time.perf_counter() - t0)
+    return IDLE["cpu_per_s"]
+
+
+def timed(
+    page, action, quiet_ms: float = 400.0, timeout_s: float = 120.0, retry_s: float = 10.0
+) -> tuple[float, float]:
+    """Seconds from the widget change ``action()`` makes to the last end of a rerun it
+    caused, and the CPU seconds the server and the browser used meanwhile.
+
+    A change the page did not take (no rerun started within ``retry_s``: on a busy machine
+    a click can land while the widget is being drawn again) is made again, twice at most;
+    the time counts from the change that started the rerun.
+    """
+    page.evaluate("() => { window.__runs = []; window.__inputs = []; window.__dom = []; }")
+    t_action = page.evaluate("() => performance.now()")
+    cpu0, wall0 = cpu_seconds(), time.perf_counter()
+    action()
+    tries = 1
+    started = time.time()
+    deadline = started + timeout_s
+    runs: list = []
+    while time.time() < deadline:
+        runs, inputs, dom, now = page.evaluate(
+            "() => [window.__runs, window.__inputs, window.__dom, performance.now()]"
+        )
+        change = change_moment(t_action, inputs, runs)
+        ends = [t for s, t in runs if s == "notRunning" and t > change]
+        if ends and runs[-1][0] == "notRunning" and now - runs[-1][1] > quiet_ms:
+            end = max(ends)
+        elif (
+            not ends
+            and time.time() - started > 1.5
+            and any(t > wall0 for t in FRAMES)
+            and [t for t in dom if t > change]
+        ):
+            # a rerun so short that the page never showed it running (a fragment's): the
+            # server sent its messages, and it ended with the last change it made to the page
+            end = max(dom)
+            if now - end < quiet_ms:
+                page.wait_for_timeout(50)
+                continue
+        elif not ends and time.time() - started > retry_s and tries < 3:
+            t_action = page.evaluate("() => performance.now()")
+            action()
+            tries += 1
+            started = time.time()
+            continue
+        else:
+            page.wait_for_timeout(50)
+            continue
+        cpu = cpu_seconds() - cpu0 - IDLE["cpu_per_s"] * (time.perf_counter() - wall0)
+        return (end - change) / 1000.0, cpu
+    raise TimeoutError(f"the rerun did not end (tries {tries}, states {runs[-5:]})")
 
 
 def choose(page, label: str, option: str) -> None:
@@ -99,14 +207,39 @@ def click_text(page, text: str):
     return lambda: page.get_by_text(text, exact=True).first.click()
 
 
-def bench(name: str, page, actions, repeat: int) -> float:
-    times = [timed(page, actions[i % len(actions)]) for i in range(repeat)]
+def bench(name: str, page, actions, repeat: int, before=None) -> float:
+    """Time ``repeat`` actions (cycling through ``actions``); ``before(page)``, untimed,
+    runs ahead of each one. Prints the median wall time (min, max) and the median CPU
+    seconds of the server and the browser (less what watching an idle page costs)."""
+    times, cpus = [], []
+    for i in range(repeat):
+        if before is not None:
+            before(page)
+        t, c = timed(page, actions[i % len(actions)])
+        times.append(t)
+        cpus.append(c)
     med = statistics.median(times)
     print(
-        f"{name:48s} median {med:6.3f} s  (min {min(times):.3f}, max {max(times):.3f}, n={repeat})",
+        f"{name:46s} median {med:6.3f} s  (min {min(times):.3f}, max {max(times):.3f}, "
+        f"n={repeat}); CPU {statistics.median(cpus):.2f} s",
         flush=True,
     )
     return med
+
+
+def load_stored(page, attempts: int = 3) -> None:
+    """Press "Load stored results" until the sidebar counts the runs for analysis (a rerun
+    of the page, e.g. the held-force check finishing, can swallow the first click)."""
+    for attempt in range(attempts):
+        settle(page)
+        page.get_by_role("button", name="Load stored results").first.click()
+        try:
+            page.get_by_text("Runs for analysis").first.wait_for(timeout=20_000)
+            settle(page)
+            return
+        except Exception:
+            if attempt == attempts - 1:
+                raise
 
 
 def main() -> None:
@@ -127,6 +260,10 @@ def main() -> None:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
             page = browser.new_page(viewport={"width": 1400, "height": 900})
             page.set_default_timeout(120_000)
+            page.on(
+                "websocket",
+                lambda ws: ws.on("framereceived", lambda _: FRAMES.append(time.perf_counter())),
+            )
             page.goto(f"http://127.0.0.1:{port}/")
             settle(page)
             goto_page(page, "Run")
@@ -134,14 +271,15 @@ def main() -> None:
             page.get_by_role("button", name=either).first.wait_for()
             stored = page.get_by_role("button", name="Load stored results")
             if stored.count():
-                stored.click()
-                settle(page)
+                load_stored(page)
             else:
                 page.get_by_role("button", name="Run the study").click()
                 page.get_by_text("The study finished").first.wait_for(timeout=900_000)
                 settle(page)
             page.evaluate(OBSERVER)
             r = args.repeat
+            idle = measure_idle(page)
+            print(f"watching an idle page costs {idle:.3f} CPU s/s (subtracted)", flush=True)
 
             goto_page(page, "Analyze")
             responses = [pick(page, "Response", "Fc_0.3"), pick(page, "Response", "vibration")]
@@ -164,12 +302,12 @@ def main() -> None:
             bench("Surfaces: switch view", page, views, r)
 
             bench(
-                "Optimize: open the page",
+                "Optimize: open the page (from Surfaces)",
                 page,
-                [nav(page, "Optimize"), nav(page, "Surfaces")],
-                2 * r,
+                [nav(page, "Optimize")],
+                r,
+                before=lambda pg: goto_page(pg, "Surfaces"),
             )
-            goto_page(page, "Optimize")
             slider = page.get_by_role("slider").first
             slider.scroll_into_view_if_needed()
             moves = [lambda: slider.press("ArrowRight"), lambda: slider.press("ArrowLeft")]
