@@ -31,3 +31,17 @@ def code_fingerprint(paths: Iterable[Path]) -> str:
             tree = _strip_docstrings(ast.parse(path.read_text(encoding="utf-8")))
             digest.update(ast.dump(tree, include_attributes=False).encode())
     return digest.hexdigest()[:16]
+
+
+def compiled_source_hash() -> str:
+    """sha256 (16 hex digits) of the bytes of every ``engine/physics`` and ``engine/solver``
+    source: the compiled code's identity (numba cache folder, model version). Reads files
+    only, so a caller that needs the version does not load numba."""
+    engine = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for path in sorted(
+        p for folder in ("physics", "solver") for p in (engine / folder).glob("*.py")
+    ):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]

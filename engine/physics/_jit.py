@@ -12,21 +12,10 @@ user wins.
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
-_ENGINE = Path(__file__).resolve().parent.parent
-
-
-def _source_hash() -> str:
-    digest = hashlib.sha256()
-    for path in sorted(
-        p for folder in ("physics", "solver") for p in (_ENGINE / folder).glob("*.py")
-    ):
-        digest.update(path.name.encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+from engine.fingerprint import compiled_source_hash
 
 
 def cache_dir() -> Path:
@@ -34,7 +23,7 @@ def cache_dir() -> Path:
     if os.environ.get("NUMBA_CACHE_DIR"):
         return Path(os.environ["NUMBA_CACHE_DIR"])
     root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return root / "damperlab" / "numba" / _source_hash()
+    return root / "damperlab" / "numba" / compiled_source_hash()
 
 
 _CACHE = cache_dir()

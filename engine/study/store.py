@@ -116,11 +116,10 @@ def model_version() -> str:
     (:mod:`engine.fingerprint`).
     """
     from engine import __version__
-    from engine.fingerprint import code_fingerprint
-    from engine.physics._jit import _source_hash
+    from engine.fingerprint import code_fingerprint, compiled_source_hash
 
     code = code_fingerprint(model_files())
-    digest = hashlib.sha256(f"{_source_hash()}:{code}".encode())
+    digest = hashlib.sha256(f"{compiled_source_hash()}:{code}".encode())
     return f"{__version__}+{digest.hexdigest()[:12]}"
 
 
