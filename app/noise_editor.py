@@ -19,6 +19,22 @@ from app import draft as drafts
 from app import state, tables
 from engine import formats as F
 
+#: the fractions of a two-level factorial, and a CCD's alphas, as the study file names them
+FRACTIONS = ("full", "half", "quarter", "eighth", "sixteenth")
+ALPHAS = ("face", "rotatable", "orthogonal")
+
+
+def _pick(table: dict, key: str, where: Any, label: str, options: tuple[str, ...],
+          wkey: str, seed: Callable, put: Callable) -> str:  # fmt: skip
+    """A selectbox for ``table[key]`` among ``options`` (the first is the default, left out
+    of the file): the current value if it is one of them, else the default."""
+    cur = table.get(key, options[0])
+    value = where.selectbox(
+        label, list(options), key=seed(wkey, cur if cur in options else options[0])
+    )
+    put(table, key, value, options[0])
+    return value
+
 
 def section(
     study: dict[str, Any],
@@ -217,18 +233,7 @@ def section(
         )
         if rb.get("array", "combined") == "crossed":
             rb.pop("design", None)
-            fractions = ["full", "half", "quarter", "eighth", "sixteenth"]
-            cur = rb.get("noise_fraction", "full")
-            put(
-                rb,
-                "noise_fraction",
-                c[4].selectbox(
-                    "Noise factorial",
-                    fractions,
-                    key=seed("rb_nfrac", cur if cur in fractions else "full"),
-                ),
-                "full",
-            )
+            _pick(rb, "noise_fraction", c[4], "Noise factorial", FRACTIONS, "rb_nfrac", seed, put)
         else:
             rb.pop("noise_fraction", None)
             rd = rb.setdefault("design", {})
@@ -242,33 +247,11 @@ def section(
             )
             cc = st.columns(5)
             if rd["type"] == "ccd":
-                alphas = ["face", "rotatable", "orthogonal"]
-                cur_a = rd.get("alpha", "face")
-                put(
-                    rd,
-                    "alpha",
-                    cc[0].selectbox(
-                        "Its alpha",
-                        alphas,
-                        key=seed("rb_alpha", cur_a if cur_a in alphas else "face"),
-                    ),
-                    "face",
-                )
+                _pick(rd, "alpha", cc[0], "Its alpha", ALPHAS, "rb_alpha", seed, put)
             else:
                 rd.pop("alpha", None)
             if rd["type"] in ("ccd", "factorial"):
-                fractions = ["full", "half", "quarter", "eighth", "sixteenth"]
-                cur_f = rd.get("fraction", "full")
-                put(
-                    rd,
-                    "fraction",
-                    cc[1].selectbox(
-                        "Its cube fraction",
-                        fractions,
-                        key=seed("rb_frac", cur_f if cur_f in fractions else "full"),
-                    ),
-                    "full",
-                )
+                _pick(rd, "fraction", cc[1], "Its cube fraction", FRACTIONS, "rb_frac", seed, put)
             else:
                 rd.pop("fraction", None)
             n_center = cc[2].number_input(
