@@ -76,6 +76,20 @@ def change_moment(t_action: float, inputs: list[float], runs: list) -> float:
     return max(before) if before else t_action
 
 
+def machine_speed_s(repeat: int = 5) -> float:
+    """Median seconds of a 3-million-step pure-Python loop: the speed the shared machine
+    gives this process now. The load average misses a busy host (the same benchmark
+    on an idle guest ran 2x slower when this loop did); read the interactions against it."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        s = 0
+        for k in range(3_000_000):
+            s += k
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def cpu_seconds() -> float:
     """CPU time (user + system, s) used so far by this process's descendants: the
     Streamlit server, Playwright's driver and Chromium (Linux /proc; NaN elsewhere).
@@ -254,6 +268,7 @@ def main() -> None:
     port = _free_port()
     proc = start_server(work, port)
     print(f"work folder {work}; load average {os.getloadavg()[0]:.2f}", flush=True)
+    print(f"machine speed: a 3M-step Python loop takes {machine_speed_s():.3f} s", flush=True)
     try:
         wait_healthy(port, proc)
         with sync_playwright() as p:
@@ -323,6 +338,7 @@ def main() -> None:
     finally:
         stop_server(proc)
         print(f"load average at the end {os.getloadavg()[0]:.2f}")
+        print(f"machine speed at the end: {machine_speed_s():.3f} s for the same loop")
 
 
 if __name__ == "__main__":
