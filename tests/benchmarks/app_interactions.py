@@ -78,8 +78,9 @@ def change_moment(t_action: float, inputs: list[float], runs: list) -> float:
 
 def machine_speed_s(repeat: int = 5) -> float:
     """Median seconds of a 3-million-step pure-Python loop: the speed the shared machine
-    gives this process now. The load average misses a busy host (the same benchmark
-    on an idle guest ran 2x slower when this loop did); read the interactions against it."""
+    gives this process now. The load average misses a busy host: on 16 Dec two runs ten
+    minutes apart, both at load 0.4, differed by up to 2x, and this loop took 0.285 s right
+    after the slow one against 0.211 s later. Read the interactions against it."""
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
