@@ -195,9 +195,13 @@ def test_set_a_range_run_a_study_see_pareto_and_optimum_download_the_report(brow
         # a factor range in the factors table: Q1 high 2.1 -> 1.9 l/min (columns:
         # parameter, name, low, high)
         edit_grid_cell(page, 0, row=0, col=3, value="1.9")
+        # the cube levels of the design preview follow the new axial level; 90 s: the
+        # first page of a fresh clone shares the interpreter with the held-force check's
+        # first numba compile (app/heldcheck.py), and a CI run on a loaded machine timed
+        # out at 30 s (this is no timing test: tests/benchmarks/app_interactions.py is)
         page.wait_for_function(
-            "() => document.body.innerText.includes('Q1 0.4649')", timeout=30_000
-        )  # the cube levels of the design preview follow the new axial level
+            "() => document.body.innerText.includes('Q1 0.4649')", timeout=90_000
+        )
         set_number(page, "Duration [s]", "1")
         set_number(page, "Extra centre seeds", "0")
         assert page.get_by_text("The study is valid").first.is_visible()
