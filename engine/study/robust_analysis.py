@@ -26,6 +26,7 @@ through ``fetch``; the analysis itself never simulates.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -535,24 +536,14 @@ def analyse_robust(
                 notes.append(f"{n_fail} Monte-Carlo runs failed (left out of the pairs)")
         else:
             notes.append(f"{len(recs) - mc_runs} Monte-Carlo runs are not in the store yet")
-    return RobustAnalysis(
-        rb.array,
-        len(table),
-        len(ok),
-        rb.objective,
-        rb.k,
-        rb.threshold_db,
-        rb.force_probability,
-        tuple(terms),
-        tuple(n.to_dict() for n in study.noise),
-        summaries,
-        baseline,
-        nominal,
-        robust,
-        rb.samples,
-        mc_runs,
-        wall,
-        tuple(notes),
+    return dataclasses.replace(
+        empty,
+        baseline=baseline,
+        nominal=nominal,
+        robust=robust,
+        mc_runs=mc_runs,
+        mc_wall_s=wall,
+        notes=tuple(notes),
         contours=_contours(study, crit, xr, lo, hi),
     )
 
@@ -573,6 +564,4 @@ def _contours(study: Study, crit: _Criteria, x0: np.ndarray, lo, hi, n: int = 31
 
 
 def _with_notes(a: RobustAnalysis, notes: list[str]) -> RobustAnalysis:
-    import dataclasses
-
     return dataclasses.replace(a, notes=tuple(notes))
