@@ -1,9 +1,11 @@
 """Before the run, in the app: does every held damping force change over the design?
 
 The check itself is :mod:`engine.study.held_check`. Here it runs in a background job
-(about a second per setting) so the page never waits; its verdict shows on the Study page
-and on the Run page, beside the button that starts the study, from the next script run on
-(the page does not poll: a rerun in the middle of editing a table would disturb the edit).
+that waits on one worker process (about a second per setting, plus the worker's start), so
+neither the page nor the server's interpreter works on it; its verdict shows on the Study
+page and on the Run page, beside the button that starts the study, from the next script
+run on (the page does not poll: a rerun in the middle of editing a table would disturb the
+edit).
 """
 
 from __future__ import annotations
@@ -30,7 +32,15 @@ def show(study: Any) -> None:
             job.cancel()  # the study changed: its check is moot
 
         def work(job, study):
-            return force_spread(study, lambda: job.check_cancelled("study changed"))
+            from engine.study.execution import open_executor
+
+            # in one worker process: the first numba load or compile of a fresh install,
+            # and the dyno tests' Python parts, never compete with the pages for the
+            # server's interpreter
+            with open_executor("local", workers=1) as pool:
+                return force_spread(
+                    study, lambda: job.check_cancelled("study changed"), executor=pool
+                )
 
         job = Job("heldcheck", work, study)
         job.sig = sig

@@ -63,9 +63,19 @@ def start_server(workdir: Path, port: int, path: tuple[Path, ...] = ()) -> subpr
         "--server.maxUploadSize", "5",
     ]  # fmt: skip
     log = open(workdir / "server.log", "wb")
-    return subprocess.Popen(
+    proc = subprocess.Popen(
         cmd, cwd=workdir, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
     )
+    proc.log_path = workdir / "server.log"
+    return proc
+
+
+def _print_server_log(proc: subprocess.Popen, lines: int = 60) -> None:
+    path = getattr(proc, "log_path", None)
+    if path is None or not Path(path).exists():
+        return
+    tail = Path(path).read_text(encoding="utf-8", errors="replace").splitlines()[-lines:]
+    print(f"--- the last {len(tail)} lines of {path} ---", *tail, sep="\n")
 
 
 def wait_healthy(port: int, proc: subprocess.Popen, timeout: float = 60.0) -> None:
@@ -84,7 +94,11 @@ def wait_healthy(port: int, proc: subprocess.Popen, timeout: float = 60.0) -> No
 
 
 def stop_server(proc: subprocess.Popen) -> None:
-    """Kill the server's process group (the server and its worker processes)."""
+    """Kill the server's process group (the server and its worker processes); when a test
+    is failing (called from its ``finally``), print the end of the server's log first
+    (pytest shows it under the failure)."""
+    if sys.exc_info()[0] is not None:
+        _print_server_log(proc)
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGTERM)
         try:
@@ -133,6 +147,30 @@ def edit_grid_cell(page, grid_index: int, row: int, col: int, value: str) -> Non
     page.wait_for_timeout(200)
     page.keyboard.press("Enter")
     settle(page)
+
+
+def edit_grid_cell_until(
+    page, grid_index: int, row: int, col: int, value: str, shows: str,
+    attempts: int = 3, timeout: float = 60_000,
+) -> None:
+    """:func:`edit_grid_cell`, then wait until the page's text includes ``shows`` (the
+    edit's visible effect); the edit is typed again when it did not land (a rerun or a
+    slow overlay editor can swallow the keys on a loaded machine). Fails with the page's
+    text when it never shows."""
+    condition = f"() => document.body.innerText.includes({shows!r})"
+    for attempt in range(attempts):
+        edit_grid_cell(page, grid_index, row, col, value)
+        try:
+            page.wait_for_function(condition, timeout=timeout)
+            return
+        except Exception:
+            if attempt == attempts - 1:
+                text = page.inner_text("body")
+                raise AssertionError(
+                    f"{shows!r} never showed after typing {value!r} into grid {grid_index} "
+                    f"cell ({row}, {col}) {attempts} times; the page shows:\n{text[:4000]}"
+                ) from None
+            page.keyboard.press("Escape")
 
 
 def record_requests(page) -> list[str]:
@@ -194,14 +232,9 @@ def test_set_a_range_run_a_study_see_pareto_and_optimum_download_the_report(brow
 
         # a factor range in the factors table: Q1 high 2.1 -> 1.9 l/min (columns:
         # parameter, name, low, high)
-        edit_grid_cell(page, 0, row=0, col=3, value="1.9")
-        # the cube levels of the design preview follow the new axial level; 90 s: the
-        # first page of a fresh clone shares the interpreter with the held-force check's
-        # first numba compile (app/heldcheck.py), and a CI run on a loaded machine timed
-        # out at 30 s (this is no timing test: tests/benchmarks/app_interactions.py is)
-        page.wait_for_function(
-            "() => document.body.innerText.includes('Q1 0.4649')", timeout=90_000
-        )
+        # the cube levels of the design preview follow the new axial level (no timing
+        # test: tests/benchmarks/app_interactions.py is; a CI run timed out waiting for it)
+        edit_grid_cell_until(page, 0, row=0, col=3, value="1.9", shows="Q1 0.4649")
         set_number(page, "Duration [s]", "1")
         set_number(page, "Extra centre seeds", "0")
         assert page.get_by_text("The study is valid").first.is_visible()

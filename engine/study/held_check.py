@@ -8,7 +8,8 @@ here first (app/heldcheck.py runs this in a background job). The dyno test
 settings of the design, every factor at its lowest, centre and highest design level
 (natural units, the study's base parameter set; the centre is the design's, coded 0: the
 geometric mean of a log-scale factor's levels, :class:`engine.factors.Coding`); a force
-equal at all three to ``RTOL`` is flagged. About a second per setting.
+equal at all three to ``RTOL`` is flagged. About a second per setting; the app runs the
+three in a worker process (its server's interpreter stays free for the pages).
 """
 
 from __future__ import annotations
@@ -48,24 +49,61 @@ def held_forces(study: Any) -> list[Any]:
     return out
 
 
-def force_spread(study: Any, check: Any = None) -> dict[str, dict[str, float]]:
+def dyno_forces(params: Any, velocities: list[float]) -> list[dict[str, float]]:
+    """The dyno test of ``params`` at ``velocities`` [m/s]: one dict per test point (the
+    unit of work of :func:`force_spread`, run in a worker process when it is given one)."""
+    from engine.characteristic import characteristic
+
+    return [p.as_dict() for p in characteristic(params, velocities)]
+
+
+def force_spread(
+    study: Any, check: Any = None, executor: Any = None, poll_s: float = 0.2
+) -> dict[str, dict[str, float]]:
     """``{force name: {setting: force [N]}}`` of every held force at the three settings
     (the work of the background job; raises the engine's errors). ``check()`` is called
-    before each setting (the job's Stop: it raises to end the work early)."""
-    from engine.characteristic import characteristic
+    before each setting, and every ``poll_s`` seconds while a worker simulates (the job's
+    Stop: it raises to end the work early). ``executor`` (a ``concurrent.futures``
+    executor, :func:`engine.study.execution.open_executor`) runs the three dyno tests in
+    its processes, so the caller's interpreter (the app's server) only waits; without
+    one they run here, one after the other."""
+    import concurrent.futures as cf
+
     from engine.study.planning import dyno_force
 
     forces = held_forces(study)
     if not forces:
         return {}
     velocities = sorted({float(r.velocity) for r in forces})
-    out: dict[str, dict[str, float]] = {r.name: {} for r in forces}
-    for label, settings in design_settings(study).items():
+    settings = design_settings(study)
+    dynos: dict[str, list[dict[str, float]]] = {}
+    if executor is None:
+        for label, values in settings.items():
+            if check is not None:
+                check()
+            dynos[label] = dyno_forces(study.params_at(values), velocities)
+    else:
         if check is not None:
             check()
-        dyno = [p.as_dict() for p in characteristic(study.params_at(settings), velocities)]
+        futures = {
+            executor.submit(dyno_forces, study.params_at(values), velocities): label
+            for label, values in settings.items()
+        }
+        try:
+            pending = set(futures)
+            while pending:
+                done, pending = cf.wait(pending, timeout=poll_s)
+                for f in done:
+                    dynos[futures[f]] = f.result()
+                if check is not None:
+                    check()
+        finally:
+            for f in futures:
+                f.cancel()
+    out: dict[str, dict[str, float]] = {r.name: {} for r in forces}
+    for label in settings:
         for r in forces:
-            out[r.name][label] = float(dyno_force(dyno, float(r.velocity), r.direction))
+            out[r.name][label] = float(dyno_force(dynos[label], float(r.velocity), r.direction))
     return out
 
 
