@@ -150,8 +150,14 @@ def edit_grid_cell(page, grid_index: int, row: int, col: int, value: str) -> Non
 
 
 def edit_grid_cell_until(
-    page, grid_index: int, row: int, col: int, value: str, shows: str,
-    attempts: int = 3, timeout: float = 60_000,
+    page,
+    grid_index: int,
+    row: int,
+    col: int,
+    value: str,
+    shows: str,
+    attempts: int = 3,
+    timeout: float = 60_000,
 ) -> None:
     """:func:`edit_grid_cell`, then wait until the page's text includes ``shows`` (the
     edit's visible effect); the edit is typed again when it did not land (a rerun or a

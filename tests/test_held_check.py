@@ -59,7 +59,9 @@ def test_the_three_dyno_tests_in_worker_processes_give_the_same_forces_as_in_pro
     assert pool.calls == 3
     assert there == here
     assert set(here) >= {"Fc_0.3", "Fr_0.3"} and set(here["Fc_0.3"]) == {
-        "lowest", "centre", "highest"
+        "lowest",
+        "centre",
+        "highest",
     }
 
 
