@@ -4,10 +4,10 @@
 Both go through the study's run store (``./out/<study name>``, the folder of ``damperlab
 run``), so what ``damperlab follow-up`` / ``damperlab path`` found shows here
 (``followup.json``, ``path_<kind>.json``) and a second start simulates nothing stored.
-The work functions run in an :class:`app.jobs.Job` thread; :func:`render` draws the
-page's section. :func:`stage_overlay` gives the contour plots of the Surfaces page the
-stages of the loaded study's follow-up (each stage's region and optimum drawn by
-:func:`engine.figures.add_stage_regions`).
+The work functions run in an :class:`app.jobs.Job` thread; :func:`panel` draws the
+page's section (:func:`render`) in a panel built only while open. :func:`stage_overlay`
+gives the contour plots of the Surfaces page the stages of the loaded study's follow-up
+(each stage's region and optimum drawn by :func:`engine.figures.add_stage_regions`).
 """
 
 from __future__ import annotations
@@ -147,7 +147,6 @@ def render(page: str, study: Any, out_dir: Path, n_missing: int) -> None:
     from engine.study.followup import DEFAULT_RADIUS, DESIGNS, stage_table
     from engine.study.path import KINDS
 
-    st.header("Follow-up designs and path runs")
     st.caption(
         "New runs where the optimum is: a CCD (or D-optimal runs) in a smaller region centred "
         "on the constrained optimum, fitted on that region and confirmed, stage after stage "
@@ -215,15 +214,47 @@ def render(page: str, study: Any, out_dir: Path, n_missing: int) -> None:
         st.caption(f"No follow-up or path stored in {out_dir} yet.")
 
 
-def section(page: str) -> None:
-    """The section for the study of the Study page (nothing to follow without one)."""
+def panel(page: str) -> None:
+    """:func:`section` in a panel of the page, built only while it is open (a closed panel
+    costs the page's run and the browser nothing); open from the start while a follow-up
+    or a path of this session exists."""
     import streamlit as st
 
-    from app import searches, services, state
+    from app import searches, state
 
     found = searches.stored_outcomes(state.study())
+    box = st.expander(
+        "Follow-up designs and path runs (`damperlab follow-up`, `damperlab path`): "
+        + stored_summary(None if found is None else stored(found[1])),
+        expanded=any(state.job(n) is not None for n in ("followup", "path")),
+        key=f"{page}.followup_panel",
+        on_change="rerun",
+    )
+    if box.open:
+        with box:
+            section(page, found)
+
+
+def stored_summary(found: dict[str, Any] | None) -> str:
+    """What the folder holds (:func:`stored`), in a few words for the closed panel's label:
+    ``"stored: follow-up (2 stages, converged), path steepest"`` or ``"none stored"``."""
+    parts = []
+    fu = (found or {}).get("followup")
+    if fu:
+        n = len(fu.get("stages") or [])
+        parts.append(f"follow-up ({n} stage{'s' if n != 1 else ''}, {fu.get('stopped', '?')})")
+    parts += [f"path {k}" for k in sorted((found or {}).get("paths") or {})]
+    return "stored: " + ", ".join(parts) if parts else "none stored"
+
+
+def section(page: str, found: Any) -> None:
+    """The section for the study of the Study page (nothing to follow without one);
+    ``found``: :func:`app.searches.stored_outcomes` of that study."""
+    import streamlit as st
+
+    from app import services
+
     if found is None:
-        st.header("Follow-up designs and path runs")
         st.caption("They run on the study of the Study page; fix it there first.")
         return
     study, out_dir, _ = found

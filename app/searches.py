@@ -104,6 +104,18 @@ def stored_outcomes(draft: dict[str, Any]) -> tuple[Any, Path, dict[str, Any]] |
     return study, out, load_outcomes(out)
 
 
+def stored_summary(outcomes: dict[str, Any] | None) -> str:
+    """What ``search.json`` holds, in a few words for the closed panel's label:
+    ``"stored: vibration_db (SLSQP from A)"`` or ``"none stored"``."""
+    found = (outcomes or {}).get("searches") or {}
+    if not found:
+        return "none stored"
+    parts = [
+        f"{obj} ({e.get('method', '?')} from {e.get('start', '?')})" for obj, e in found.items()
+    ]
+    return "stored: " + ", ".join(parts)
+
+
 def applies(entry: dict[str, Any], study: Any, out_dir: Path) -> bool:
     """True when a stored search was made on the study as it is now: the same search box,
     and its optimum's run (planned with the study's current inputs) is in the store."""

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
-from app import services
+from app import charts, services
 
 MAX_POINTS = 6000
 
@@ -72,7 +72,7 @@ def show_result(result: Any, key: str, values: Mapping[str, float] | None = None
             },
             title="Command vs achieved actuator displacement",
         )
-        st.plotly_chart(fig, width="stretch", key=f"{key}.disp")
+        charts.show(fig, width="stretch", key=f"{key}.disp")
         st.caption(f"Tracking error RMS {m.get('tracking_rms_mm', float('nan')):.3f} mm.")
     with tabs[1]:
         fig = time_series(
@@ -90,7 +90,7 @@ def show_result(result: Any, key: str, values: Mapping[str, float] | None = None
             title="Chamber pressures (absolute)",
             markers={"Chamber pressure": [(0.0, "cavitation limit: 0 bar absolute")]},
         )
-        st.plotly_chart(fig, width="stretch", key=f"{key}.press")
+        charts.show(fig, width="stretch", key=f"{key}.press")
         pmin = m.get("min_pressure_bar") or {}
         st.caption(
             "Lowest pressures: "
@@ -117,7 +117,7 @@ def show_result(result: Any, key: str, values: Mapping[str, float] | None = None
             {"Rod acceleration": (result["acc_rod"][::k], "m/s^2")},
             title="Piston-rod acceleration",
         )
-        st.plotly_chart(fig, width="stretch", key=f"{key}.acc")
+        charts.show(fig, width="stretch", key=f"{key}.acc")
     with tabs[4]:
         spec = result.spectrum
         if spec is None:
@@ -129,7 +129,7 @@ def show_result(result: Any, key: str, values: Mapping[str, float] | None = None
                 band=band,
                 peak={"rod acceleration": (m.get("peak_hz"), m.get("vibration_db"))},
             )
-            st.plotly_chart(fig, width="stretch", key=f"{key}.psd")
+            charts.show(fig, width="stretch", key=f"{key}.psd")
     with tabs[5]:
         show_modes(values, key)
 
@@ -145,7 +145,7 @@ def show_modes(values: Mapping[str, float] | None, key: str) -> None:
             return
         frame = pd.DataFrame(modes)
         fig = modes_bar(frame["frequency_hz"], frame["damping_ratio"], list(frame["part"]))
-        st.plotly_chart(fig, width="stretch", key=f"{key}.modes")
+        charts.show(fig, width="stretch", key=f"{key}.modes")
         st.dataframe(
             frame.rename(
                 columns={

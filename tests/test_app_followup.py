@@ -66,6 +66,13 @@ def test_the_optimize_page_shows_stored_stages_and_paths(app_env):
     at = new_app().run()
     at.switch_page("views/optimize.py").run()
     assert errors(at) == []
+    # the closed panel builds nothing and says what is stored
+    assert not any("Holds limits" in d.value.columns for d in at.dataframe)
+    label = next(e.label for e in at.expander if e.label.startswith("Follow-up designs"))
+    assert label.endswith("stored: follow-up (2 stages, converged), path steepest"), label
+    at.session_state["optimize.followup_panel"] = True
+    at.run()
+    assert errors(at) == []
     frames = [d.value for d in at.dataframe]
     shown = next(f for f in frames if "Stage" in f.columns and "Holds limits" in f.columns)
     assert list(shown["Stage"]) == [1, 2]

@@ -147,6 +147,10 @@ def _nonlinear_search_through_the_store(at, out) -> None:
     """The Optimize page's search on the stored study: shown, cached, stoppable."""
     from engine.study.search import load_outcomes
 
+    label = next(e.label for e in at.expander if e.label.startswith("Nonlinear search"))
+    assert label.endswith("none stored"), label
+    at.session_state["optimize.nlp_panel"] = True  # closed: nothing inside is built
+    at.run()
     at.multiselect(key="w:optimize.starts").set_value(["A"])
     at.number_input(key="w:optimize.maxev").set_value(6)
     at.number_input(key="w:optimize.cseeds").set_value(0).run()

@@ -225,6 +225,8 @@ def test_optimize_goal_without_its_bound_is_a_message(at):
 def test_optimize_search_on_an_uploaded_table_says_there_is_no_simulation(at):
     at.session_state["runs_source"] = "upload runs.csv"
     at.switch_page("views/optimize.py").run()
+    at.session_state["optimize.nlp_panel"] = True
+    at.run()
     assert errors(at) == []
     infos = [i.value for i in at.info]
     assert any("no simulation behind it" in i for i in infos), infos

@@ -183,13 +183,24 @@ def test_optimization_plot_lines_and_values():
     cur = {"Q1": 1.5, "Q2": 6.0, "P2": 5.0}
     fig = F.optimization_plot({"vib": vib, "force": force}, FAC, cur, goals=GOALS)
     curves = [t for t in fig.data if " vs " in (t.name or "")]
-    assert len(curves) == 9  # (composite + 2 responses) x 3 factors
-    vlines = [t for t in fig.data if t.name == "current setting"]
-    assert len(vlines) == 9
-    for k, t in enumerate(vlines):
-        assert t.x == (cur[FAC[k % 3]["name"]],) * 2
+    assert len(curves) == len(fig.data) == 9  # (composite + 2 responses) x 3 factors
+    # MiniTab's lines: one red line down each column at the setting, one dashed line
+    # across each row at the current value (composite D, then each response's fit)
+    vlines = [s for s in fig.layout.shapes if s.name == "current setting"]
+    assert [(s.x0, s.x1) for s in vlines] == [(cur[f["name"]],) * 2 for f in FAC]
+    assert [s.yref for s in vlines] == ["paper"] * 3 and vlines[0].y1 > vlines[0].y0
+    assert [s.xref for s in vlines] == ["x7", "x8", "x9"]  # the bottom row's axes
+    hlines = [s for s in fig.layout.shapes if s.name == "current value"]
+    assert [s.yref for s in hlines] == ["y", "y4", "y7"]  # one per row
+    assert all(s.y0 == s.y1 for s in hlines) and (hlines[0].x0, hlines[0].x1) == (0.0, 1.0)
+    # every cell's range holds its row's current value; no zoom moves the lines off
+    for s in hlines:
+        lo, hi = getattr(fig.layout, "yaxis" + s.yref[1:]).range
+        assert lo < s.y0 < hi
+    assert all(fig.layout[k].fixedrange for k in fig.layout if k.startswith(("xaxis", "yaxis")))
     y_vib = 40 - 3.0 + 1.0  # 38
     y_force = 995.0
+    assert [s.y0 for s in hlines][1:] == pytest.approx([y_vib, y_force])
     d_vib, d_force = (45 - y_vib) / 10, (y_force - 950) / 50  # below target: left side
     big_d = (d_vib * d_force**2) ** (1 / 3)
     text = " ".join(a.text for a in fig.layout.annotations)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import streamlit as st
 
-from app import analysis, services, state, tables
+from app import analysis, charts, services, state, tables
 from app.draft import MODELS
 
 PAGE = "analyze"
@@ -170,7 +170,7 @@ from engine.figures import four_in_one, pareto_of_fit  # noqa: E402
 
 c1, c2 = st.columns(2)
 with c1, services.errors("Pareto chart"):
-    st.plotly_chart(
+    charts.show(
         services.figure("pareto", [fit], response, lambda: pareto_of_fit(fit, response)),
         width="stretch",
         key=f"{PAGE}.pareto",
@@ -186,7 +186,7 @@ with c2, services.errors("Residual plots"):
             res["Std Resid"], res["Fit"], order, "Standardized", response
         ).update_layout(height=560)
 
-    st.plotly_chart(
+    charts.show(
         services.figure("four", [fit], (response, None if order is None else tuple(order)), _four),
         width="stretch",
         key=f"{PAGE}.four",

@@ -16,7 +16,7 @@ from typing import Any
 import pandas as pd
 import streamlit as st
 
-from app import tables
+from app import charts, tables
 from engine import formats as F
 
 PAGE = "optimize"
@@ -180,5 +180,5 @@ def render_robust(res: Any) -> None:
         if note not in shown:
             st.warning(note)
     for i, (_, title, fig) in enumerate(_figures(res)):
-        st.plotly_chart(fig, width="stretch", key=f"{PAGE}.robust.fig{i}")
+        charts.show(fig, width="stretch", key=f"{PAGE}.robust.fig{i}")
         st.caption(title)

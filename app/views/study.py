@@ -7,8 +7,8 @@ import math
 import pandas as pd
 import streamlit as st
 
+from app import charts, heldcheck, noise_editor, services, state
 from app import draft as drafts
-from app import heldcheck, noise_editor, services, state
 from app.files import list_studies, parse_toml_upload, studies_dir
 from app.studyfile import draft_from_data, open_study, read_text, renamed_for, save_study, to_toml
 
@@ -645,7 +645,7 @@ else:
                 title=f"{valve}: low, centre and high settings of "
                 + ", ".join(p.rsplit(".", 1)[1] for p in paths),
             )
-            st.plotly_chart(fig, width="stretch", key=f"study.valve.{valve}")
+            charts.show(fig, width="stretch", key=f"study.valve.{valve}")
 
 with st.expander("Study file text (TOML)"):
     st.code(to_toml(study), language="toml")

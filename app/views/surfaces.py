@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import streamlit as st
 
-from app import analysis, followups, services, state
+from app import analysis, charts, followups, services, state
 
 PAGE = "surfaces"
 
@@ -128,7 +128,7 @@ def _hold_and_view() -> None:
                     ),
                 )
                 fig = followups.on_pairs(fig, stages, factors)
-                st.plotly_chart(fig, width="stretch", key=f"{PAGE}.sub")
+                charts.show(fig, width="stretch", key=f"{PAGE}.sub")
     elif view_tab == VIEWS[1]:
         with services.errors("Contour / surface"):
             if len(factors) >= 2:
@@ -212,7 +212,7 @@ def _hold_and_view() -> None:
                             fit.predict, factors, hold, response=response, optimum=opt
                         ),
                     )
-                st.plotly_chart(fig, width="stretch", key=f"{PAGE}.whole")
+                charts.show(fig, width="stretch", key=f"{PAGE}.whole")
     else:
         with services.errors("Overlaid contour"):
             if len(factors) < 2:
@@ -309,7 +309,7 @@ def _hold_and_view() -> None:
                         ),
                     )
                     fig = followups.on_pair(fig, stages, fx, fy)
-                    st.plotly_chart(fig, width="stretch", key=f"{PAGE}.overlay")
+                    charts.show(fig, width="stretch", key=f"{PAGE}.overlay")
                     if left_out:
                         st.caption(
                             "Left out (nothing to fit: constant over the design, or the fit "

@@ -73,10 +73,12 @@ def optimization_plot(
     composite-desirability row when ``goals`` are given).
 
     Each cell is the predicted response along that factor with the other factors at the
-    current ``settings``; a red vertical line marks the current setting, a dashed blue
-    horizontal line the current prediction. Column heads read, as MiniTab's, the factor's
-    High, its current value in red brackets ``[Cur]`` and its Low; row heads the goal
-    (Minimum / Maximum / Targ), ``y = ...`` and ``d = ...``.
+    current ``settings``; a red vertical line down each column marks the current setting,
+    a dashed blue horizontal line across each row the current prediction. Column heads
+    read, as MiniTab's, the factor's High, its current value in red brackets ``[Cur]`` and
+    its Low; row heads the goal (Minimum / Maximum / Targ), ``y = ...`` and ``d = ...``.
+    The panels are MiniTab's: boxed, without grid, ticks or tick labels (the heads give
+    the values; hovering a curve reads it).
 
     Parameters
     ----------
@@ -98,10 +100,11 @@ def optimization_plot(
     Returns
     -------
     plotly.graph_objects.Figure
-        Three traces per cell, row by row (composite first when ``goals``), column by
-        column: the curve, the current setting (a vertical red line, name
-        ``"current setting"``, ``x == [settings[name]] * 2``) and the current value (a
-        horizontal dashed line, name ``"current value"``).
+        One trace per cell, row by row (composite first when ``goals``), column by
+        column: the curve (name ``"<row> vs <factor>"``). Shapes: one dashed blue line
+        across each row at its current value (name ``"current value"``, ``y0 == y1``),
+        then one red line down each column at the factor's setting (name ``"current
+        setting"``, ``x0 == x1``).
     """
     fs = as_factors(factors)
     if not predict_by_response:
@@ -154,6 +157,10 @@ def optimization_plot(
         if desirability:
             comp_cur = float(desirability.get("composite", comp_cur))
             d_cur.update({k: float(v) for k, v in desirability.get("individual", {}).items()})
+    # one trace per cell (the curve); the current setting and value are drawn as MiniTab
+    # draws them, one red line down each column and one dashed blue line across each row
+    # (shapes: a trace per cell and line tripled the plot's drawing time in the browser)
+    shapes = []
     for i, row in enumerate(rows, 1):
         if row == "Composite":
             cells = [(curves[responses[0]][j][0], comp_curves[j]) for j in range(len(fs))]
@@ -179,36 +186,46 @@ def optimization_plot(
                 row=i,
                 col=j,
             )
-            # the lines are traces, not shapes: plotly.js loses the autorange of matched
-            # axes when both x-domain and y-domain shapes are present
-            fig.add_trace(
-                go.Scatter(
-                    x=[cur[f.name]] * 2,
-                    y=[lo, hi],
-                    mode="lines",
-                    hoverinfo="skip",
-                    line=dict(color=REF_COLOR, width=2),
-                    name="current setting",
-                    showlegend=False,
-                ),
-                row=i,
-                col=j,
+            fig.update_xaxes(**axis_range(f), row=i, col=j)
+        fig.update_yaxes(range=[lo, hi], row=i)
+        first, last = fig.get_subplot(i, 1), fig.get_subplot(i, len(fs))
+        shapes.append(
+            dict(
+                type="line",
+                name="current value",
+                xref="paper",
+                x0=first.xaxis.domain[0],
+                x1=last.xaxis.domain[1],
+                yref=first.yaxis.plotly_name.replace("axis", ""),
+                y0=ycur,
+                y1=ycur,
+                line=dict(color=BLUE, width=1, dash="dash"),
+                layer="below",
             )
-            fig.add_trace(
-                go.Scatter(
-                    x=[f.low, f.high],
-                    y=[ycur] * 2,
-                    mode="lines",
-                    hoverinfo="skip",
-                    line=dict(color=BLUE, width=1, dash="dash"),
-                    name="current value",
-                    showlegend=False,
-                ),
-                row=i,
-                col=j,
+        )
+    top, bottom = (
+        fig.get_subplot(1, 1).yaxis.domain[1],
+        fig.get_subplot(len(rows), 1).yaxis.domain[0],
+    )
+    for j, f in enumerate(fs, 1):
+        shapes.append(
+            dict(
+                type="line",
+                name="current setting",
+                xref=fig.get_subplot(len(rows), j).xaxis.plotly_name.replace("axis", ""),
+                x0=cur[f.name],  # data units, a log axis's too (plotly.js shapes)
+                x1=cur[f.name],
+                yref="paper",
+                y0=bottom,
+                y1=top,
+                line=dict(color=REF_COLOR, width=2),
             )
-            fig.update_xaxes(**axis_range(f), showticklabels=i == len(rows), row=i, col=j)
-            fig.update_yaxes(range=[lo, hi], showticklabels=j == 1, row=i, col=j)
+        )
+    # MiniTab's panels: boxed, no grid, ticks or tick labels (the heads give High, Cur,
+    # Low and y, d; hovering a curve reads it); not zoomable, so the ranges stay put
+    fig.update_xaxes(showgrid=False, ticks="", showticklabels=False, fixedrange=True)
+    fig.update_yaxes(showgrid=False, ticks="", showticklabels=False, fixedrange=True)
+    fig.update_layout(shapes=shapes)
     # column heads: name, High, [Cur], Low (MiniTab's order)
     for j, f in enumerate(fs, 1):
         dom = fig.get_subplot(1, j).xaxis.domain

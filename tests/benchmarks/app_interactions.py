@@ -91,9 +91,10 @@ def machine_speed_s(repeat: int = 5) -> float:
     return statistics.median(times)
 
 
-def cpu_seconds() -> float:
-    """CPU time (user + system, s) used so far by this process's descendants: the
-    Streamlit server, Playwright's driver and Chromium (Linux /proc; NaN elsewhere).
+def cpu_by_group() -> dict[str, float]:
+    """CPU time (user + system, s) used so far by this process's descendants, by group:
+    ``server`` (the Streamlit server and its worker processes), ``browser`` (Chromium)
+    and ``driver`` (Playwright's node driver); Linux /proc, empty elsewhere.
 
     Unlike the wall time, the CPU an interaction costs hardly depends on what else the
     machine runs: on an idle two-core machine the wall time is about this much (the
@@ -105,21 +106,37 @@ def cpu_seconds() -> float:
             if d.name.isdigit():
                 try:
                     f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+                    cmd = (d / "cmdline").read_bytes().split(b"\0")
                 except OSError:
                     continue
-                procs[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tick)
+                procs[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tick, cmd)
     except (OSError, ValueError):
-        return float("nan")
-    me, total, seen = os.getpid(), 0.0, set()
-    frontier = [me]
+        return {}
+    out = {"server": 0.0, "browser": 0.0, "driver": 0.0}
+    frontier = [(os.getpid(), None)]
+    seen: set[int] = set()
     while frontier:
-        parent = frontier.pop()
-        for pid, (ppid, cpu) in procs.items():
-            if ppid == parent and pid not in seen:
-                seen.add(pid)
-                total += cpu
-                frontier.append(pid)
-    return total
+        parent, group = frontier.pop()
+        for pid, (ppid, cpu, cmd) in procs.items():
+            if ppid != parent or pid in seen:
+                continue
+            seen.add(pid)
+            text = b" ".join(cmd)
+            if b"chrom" in text:  # Chromium is started by the driver
+                g = "browser"
+            elif group is not None:
+                g = group
+            else:
+                g = "server" if b"streamlit" in text else "driver"
+            out[g] += cpu
+            frontier.append((pid, g))
+    return out
+
+
+def cpu_seconds() -> float:
+    """The CPU seconds of :func:`cpu_by_group`, summed (NaN where /proc is missing)."""
+    groups = cpu_by_group()
+    return sum(groups.values()) if groups else float("nan")
 
 
 FRAMES: list[float] = []  # when each websocket message from the server arrived (perf_counter)
@@ -139,9 +156,10 @@ def measure_idle(page, seconds: float = 3.0) -> float:
 
 def timed(
     page, action, quiet_ms: float = 400.0, timeout_s: float = 120.0, retry_s: float = 10.0
-) -> tuple[float, float]:
+) -> tuple[float, dict[str, float]]:
     """Seconds from the widget change ``action()`` makes to the last end of a rerun it
-    caused, and the CPU seconds the server and the browser used meanwhile.
+    caused, and the CPU seconds used meanwhile by group (:func:`cpu_by_group`, and
+    ``total`` less what watching an idle page costs).
 
     A change the page did not take (no rerun started within ``retry_s``: on a busy machine
     a click can land while the widget is being drawn again) is made again, twice at most;
@@ -149,7 +167,7 @@ def timed(
     """
     page.evaluate("() => { window.__runs = []; window.__inputs = []; window.__dom = []; }")
     t_action = page.evaluate("() => performance.now()")
-    cpu0, wall0 = cpu_seconds(), time.perf_counter()
+    cpu0, wall0 = cpu_by_group(), time.perf_counter()
     action()
     tries = 1
     started = time.time()
@@ -184,7 +202,10 @@ def timed(
         else:
             page.wait_for_timeout(50)
             continue
-        cpu = cpu_seconds() - cpu0 - IDLE["cpu_per_s"] * (time.perf_counter() - wall0)
+        cpu1 = cpu_by_group()
+        idle = IDLE["cpu_per_s"] * (time.perf_counter() - wall0)
+        cpu = {g: cpu1[g] - cpu0.get(g, 0.0) for g in cpu1}
+        cpu["total"] = sum(cpu.values()) - idle
         return (end - change) / 1000.0, cpu
     raise TimeoutError(f"the rerun did not end (tries {tries}, states {runs[-5:]})")
 
@@ -234,9 +255,14 @@ def bench(name: str, page, actions, repeat: int, before=None) -> float:
         times.append(t)
         cpus.append(c)
     med = statistics.median(times)
+
+    def cpu(group: str) -> float:
+        return statistics.median(c.get(group, float("nan")) for c in cpus)
+
     print(
         f"{name:46s} median {med:6.3f} s  (min {min(times):.3f}, max {max(times):.3f}, "
-        f"n={repeat}); CPU {statistics.median(cpus):.2f} s",
+        f"n={repeat}); CPU {cpu('total'):.2f} s (server {cpu('server'):.2f}, "
+        f"browser {cpu('browser'):.2f})",
         flush=True,
     )
     return med
