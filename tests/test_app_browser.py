@@ -54,13 +54,12 @@ def start_server(workdir: Path, port: int, path: tuple[Path, ...] = ()) -> subpr
         env["PYTHONPATH"] = os.pathsep.join(
             [*map(str, path), *filter(None, [env.get("PYTHONPATH")])]
         )
+    from engine.cli.app import server_flags
+
     cmd = [
         sys.executable, "-m", "streamlit", "run", str(ROOT / "app" / "main.py"),
-        "--server.headless", "true", "--server.port", str(port),
-        "--server.address", "127.0.0.1", "--browser.gatherUsageStats", "false",
-        "--server.fileWatcherType", "none", "--client.showErrorDetails", "none",
-        "--theme.base", "light", "--client.toolbarMode", "minimal",
-        "--server.maxUploadSize", "5",
+        "--server.port", str(port), "--server.address", "127.0.0.1",
+        "--server.fileWatcherType", "none", *server_flags(),  # as `damperlab app` starts it
     ]  # fmt: skip
     log = open(workdir / "server.log", "wb")
     proc = subprocess.Popen(

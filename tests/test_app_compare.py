@@ -92,6 +92,8 @@ def test_app_command_is_safe_by_default(tmp_path, monkeypatch):
     assert "--browser.gatherUsageStats false" in joined
     assert "--client.showErrorDetails none" in joined
     assert "--server.maxUploadSize 5" in joined
+    # no forced full garbage collection after every script run (0.15-0.2 s of CPU each)
+    assert "--runner.postScriptGC false" in joined
     # no local studies folder: the packaged paper study opens
     assert cmd[-1].endswith("piston_intake_valve.toml") and cmd[-2] == "--"
     assert env["DAMPERLAB_STUDIES"] == str((tmp_path / "studies").resolve())
@@ -122,3 +124,18 @@ def test_app_cli_prints_its_command(capsys, tmp_path, monkeypatch):
     out = capsys.readouterr().out
     assert "streamlit run" in out and "--server.port 8600" in out
     assert main(["app", "--port", "0"]) == 2
+
+
+def test_the_repositorys_streamlit_config_says_what_damperlab_app_passes():
+    """`streamlit run app/main.py` from the repository's root (.streamlit/config.toml)
+    starts the server with the options of `damperlab app` (SERVER_OPTIONS)."""
+    import tomllib
+    from pathlib import Path
+
+    from engine.cli.app import SERVER_OPTIONS
+
+    path = Path(__file__).resolve().parents[1] / ".streamlit" / "config.toml"
+    config = tomllib.loads(path.read_text(encoding="utf-8"))
+    flat = {f"{section}.{k}": v for section, opts in config.items() for k, v in opts.items()}
+    as_text = {k: str(v).lower() if isinstance(v, bool) else str(v) for k, v in flat.items()}
+    assert as_text == SERVER_OPTIONS

@@ -56,11 +56,33 @@ def default_study() -> Path | None:
     return path if path.is_file() else None
 
 
+#: Streamlit options of every server of the workbench (``damperlab app``; the browser
+#: tests and the interaction benchmark start theirs with the same)
+SERVER_OPTIONS: dict[str, str] = {
+    "server.headless": "true",
+    "server.maxUploadSize": str(MAX_UPLOAD_MB),
+    "browser.gatherUsageStats": "false",
+    "client.showErrorDetails": "none",
+    "client.toolbarMode": "minimal",
+    "theme.base": "light",
+    # Streamlit runs a full garbage collection (gc.collect(2)) after every script run:
+    # with numba, plotly, pandas and statsmodels loaded it took 0.15-0.2 s of CPU per
+    # interaction, more than the page's script, beside the browser drawing the page
+    # (tests/benchmarks/app_interactions.py). Python's own collector still runs.
+    "runner.postScriptGC": "false",
+}
+
+
 def main_script() -> Path:
     """The app's entry script (``app/main.py`` of the installed package)."""
     from importlib.resources import files
 
     return Path(str(files("app").joinpath("main.py")))
+
+
+def server_flags() -> list[str]:
+    """The ``--option value`` pairs of :data:`SERVER_OPTIONS`, for ``streamlit run``."""
+    return [part for key, value in SERVER_OPTIONS.items() for part in (f"--{key}", value)]
 
 
 def build_command(args: argparse.Namespace) -> tuple[list[str], dict[str, str]]:
@@ -90,18 +112,7 @@ def build_command(args: argparse.Namespace) -> tuple[list[str], dict[str, str]]:
         args.address,
         "--server.port",
         str(args.port),
-        "--server.headless",
-        "true",
-        "--server.maxUploadSize",
-        str(MAX_UPLOAD_MB),
-        "--browser.gatherUsageStats",
-        "false",
-        "--client.showErrorDetails",
-        "none",
-        "--client.toolbarMode",
-        "minimal",
-        "--theme.base",
-        "light",
+        *server_flags(),
     ]
     if study is not None:
         cmd += ["--", str(study.resolve())]

@@ -18,10 +18,12 @@ the page, so Playwright's own time to find and open a widget is not counted. Pri
 interaction: the median of ``--repeat`` repetitions (and min, max), each repetition a
 real change (alternating between two values so nothing is a no-op). Opening Optimize is
 timed from the click in the navigation, coming from Surfaces each time (the way back is
-not timed). Target: every median under 0.5 s on an otherwise idle machine; the
-machine's load is printed too, and beside each time the CPU seconds the server and the
-browser spent on the interaction (from /proc: what it costs whatever else the machine
-runs; on an idle two-core machine the time is about that much).
+not timed). Target: every median under 0.5 s on an otherwise idle machine. Printed
+beside it: "drawn", the median time until the page stopped changing (the browser may
+still draw a plotly figure after the rerun ended: what the eye waits for; a WebGL
+canvas's pixels are not seen), and the CPU seconds the server and the browser spent on
+the interaction (from /proc: what it costs whatever else the machine runs). The
+machine's load and the time of a plain Python loop are printed at the start and end.
 """
 
 from __future__ import annotations
@@ -158,8 +160,10 @@ def timed(
     page, action, quiet_ms: float = 400.0, timeout_s: float = 120.0, retry_s: float = 10.0
 ) -> tuple[float, dict[str, float]]:
     """Seconds from the widget change ``action()`` makes to the last end of a rerun it
-    caused, and the CPU seconds used meanwhile by group (:func:`cpu_by_group`, and
-    ``total`` less what watching an idle page costs).
+    caused, and a dict: the CPU seconds used meanwhile by group (:func:`cpu_by_group`,
+    and ``total`` less what watching an idle page costs) and ``drawn_s``, the seconds
+    from the change to the last change of the page (the browser may draw a figure after
+    the rerun ended; a WebGL canvas's pixels are not seen, its element's are).
 
     A change the page did not take (no rerun started within ``retry_s``: on a busy machine
     a click can land while the widget is being drawn again) is made again, twice at most;
@@ -202,10 +206,17 @@ def timed(
         else:
             page.wait_for_timeout(50)
             continue
+        # the browser may go on drawing (plotly) after the rerun ended: wait until the
+        # page has not changed for quiet_ms either, and record when it last changed
+        last = max([t for t in dom if t > change], default=end)
+        if now - last < quiet_ms:
+            page.wait_for_timeout(50)
+            continue
         cpu1 = cpu_by_group()
         idle = IDLE["cpu_per_s"] * (time.perf_counter() - wall0)
         cpu = {g: cpu1[g] - cpu0.get(g, 0.0) for g in cpu1}
         cpu["total"] = sum(cpu.values()) - idle
+        cpu["drawn_s"] = (max(last, end) - change) / 1000.0
         return (end - change) / 1000.0, cpu
     raise TimeoutError(f"the rerun did not end (tries {tries}, states {runs[-5:]})")
 
@@ -261,8 +272,8 @@ def bench(name: str, page, actions, repeat: int, before=None) -> float:
 
     print(
         f"{name:46s} median {med:6.3f} s  (min {min(times):.3f}, max {max(times):.3f}, "
-        f"n={repeat}); CPU {cpu('total'):.2f} s (server {cpu('server'):.2f}, "
-        f"browser {cpu('browser'):.2f})",
+        f"n={repeat}); drawn {cpu('drawn_s'):.3f} s; CPU {cpu('total'):.2f} s "
+        f"(server {cpu('server'):.2f}, browser {cpu('browser'):.2f})",
         flush=True,
     )
     return med
