@@ -1,20 +1,40 @@
 """Before the run, in the app: does every held damping force change over the design?
 
 The check itself is :mod:`engine.study.held_check`. Here it runs in a background job
-that waits on one worker process (about a second per setting, plus the worker's start), so
-neither the page nor the server's interpreter works on it; its verdict shows on the Study
-page and on the Run page, beside the button that starts the study, from the next script
-run on (the page does not poll: a rerun in the middle of editing a table would disturb the
-edit).
+that waits on one worker process (about a second per setting; the process is started once
+per server and kept), so neither the page nor the server's interpreter works on it; its
+verdict shows on the Study page and on the Run page, beside the button that starts the
+study, from the next script run on (the page does not poll: a rerun in the middle of
+editing a table would disturb the edit).
 """
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import streamlit as st
 
 from engine.study.held_check import constant_forces, force_spread, held_forces
+
+_POOL: list[Any] = []  # the one worker process of every check of this server
+_POOL_LOCK = threading.Lock()
+
+
+def _worker() -> Any:
+    """The server's held-check worker: one process, started with the first check and
+    kept for the next ones (a check after an edit costs no process start and no engine
+    import); started again when it died. The first numba load or compile of a fresh
+    install and the dyno tests' Python parts never compete with the pages for the server's
+    interpreter. It ends with the server (:func:`engine.study.execution.process_pool`)."""
+    from engine.study.execution import process_pool
+
+    with _POOL_LOCK:
+        if _POOL and getattr(_POOL[0], "_broken", False):
+            _POOL.pop().shutdown(wait=False, cancel_futures=True)
+        if not _POOL:
+            _POOL.append(process_pool(1))
+        return _POOL[0]
 
 
 def show(study: Any) -> None:
@@ -32,15 +52,9 @@ def show(study: Any) -> None:
             job.cancel()  # the study changed: its check is moot
 
         def work(job, study):
-            from engine.study.execution import open_executor
-
-            # in one worker process: the first numba load or compile of a fresh install,
-            # and the dyno tests' Python parts, never compete with the pages for the
-            # server's interpreter
-            with open_executor("local", workers=1) as pool:
-                return force_spread(
-                    study, lambda: job.check_cancelled("study changed"), executor=pool
-                )
+            return force_spread(
+                study, lambda: job.check_cancelled("study changed"), executor=_worker()
+            )
 
         job = Job("heldcheck", work, study)
         job.sig = sig

@@ -91,3 +91,27 @@ def test_a_check_that_raises_stops_the_work_while_the_worker_runs():
     with pytest.raises(Cancelled):
         force_spread(_shipped(), check, executor=pool, poll_s=0.01)
     assert all(f.cancelled() for f in pool.futures) and len(pool.futures) == 3
+
+
+def test_the_app_checks_in_one_worker_process_kept_for_the_next_check():
+    """Every check of a server waits on the same worker (no process start and engine
+    import after each edit), and a dead worker is replaced."""
+    import os
+
+    from app import heldcheck
+
+    try:
+        a = heldcheck._worker()
+        assert heldcheck._worker() is a
+        pid = a.submit(os.getpid).result(120)
+        assert pid != os.getpid() and a.submit(os.getpid).result(60) == pid
+        os.kill(pid, 9)  # the worker dies: the pool breaks, the next check gets a new one
+        from concurrent.futures.process import BrokenProcessPool
+
+        with pytest.raises(BrokenProcessPool):
+            a.submit(os.getpid).result(60)
+        b = heldcheck._worker()
+        assert b is not a and b.submit(os.getpid).result(120) not in (pid, os.getpid())
+    finally:
+        while heldcheck._POOL:
+            heldcheck._POOL.pop().shutdown(wait=False, cancel_futures=True)

@@ -197,6 +197,18 @@ def _mp_context():
     return _SpawnContext()
 
 
+def process_pool(workers: int) -> cf.ProcessPoolExecutor:
+    """A process pool of ``workers`` run workers (forkserver, else spawn; each ends with
+    this process): the ``local`` executor of :func:`open_executor`, or a long-lived pool
+    its caller shuts down."""
+    return cf.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=_mp_context(),
+        initializer=_worker_init,
+        initargs=(os.getpid(),),
+    )
+
+
 @contextlib.contextmanager
 def open_executor(
     kind: str = "local", *, workers: int | None = None, scheduler: str | None = None
@@ -216,12 +228,7 @@ def open_executor(
     if kind == "local":
         if scheduler:
             raise StudyError("--scheduler needs --executor dask")
-        pool = cf.ProcessPoolExecutor(
-            max_workers=n,
-            mp_context=_mp_context(),
-            initializer=_worker_init,
-            initargs=(os.getpid(),),
-        )
+        pool = process_pool(n)
         try:
             yield pool
         finally:
