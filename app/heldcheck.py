@@ -10,6 +10,7 @@ editing a table would disturb the edit).
 
 from __future__ import annotations
 
+import atexit
 import threading
 from typing import Any
 
@@ -34,7 +35,15 @@ def _worker() -> Any:
             _POOL.pop().shutdown(wait=False, cancel_futures=True)
         if not _POOL:
             _POOL.append(process_pool(1))
+            atexit.register(_shutdown)  # before the interpreter tears its modules down
         return _POOL[0]
+
+
+def _shutdown() -> None:
+    """Stop the worker (at the server's exit)."""
+    with _POOL_LOCK:
+        while _POOL:
+            _POOL.pop().shutdown(wait=False, cancel_futures=True)
 
 
 def show(study: Any) -> None:

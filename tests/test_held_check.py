@@ -113,5 +113,4 @@ def test_the_app_checks_in_one_worker_process_kept_for_the_next_check():
         b = heldcheck._worker()
         assert b is not a and b.submit(os.getpid).result(120) not in (pid, os.getpid())
     finally:
-        while heldcheck._POOL:
-            heldcheck._POOL.pop().shutdown(wait=False, cancel_futures=True)
+        heldcheck._shutdown()
