@@ -135,10 +135,10 @@ def edit_grid_cell(page, grid_index: int, row: int, col: int, value: str) -> Non
     grid.scroll_into_view_if_needed()
     box = grid.bounding_box()
     page.mouse.click(box["x"] + 40, box["y"] + 35 + 17)  # first column of the first row
-    for _ in range(row):
-        page.keyboard.press("ArrowDown")
-    for _ in range(col):
-        page.keyboard.press("ArrowRight")
+    page.wait_for_timeout(400)  # the grid takes the focus (a key pressed before is lost)
+    for key in ["ArrowDown"] * row + ["ArrowRight"] * col:
+        page.keyboard.press(key)
+        page.wait_for_timeout(100)
     page.keyboard.press("Enter")  # open the cell editor on the current value
     page.wait_for_timeout(400)  # the overlay editor mounts asynchronously
     page.keyboard.press("Control+A")
@@ -159,9 +159,10 @@ def edit_grid_cell_until(
     timeout: float = 60_000,
 ) -> None:
     """:func:`edit_grid_cell`, then wait until the page's text includes ``shows`` (the
-    edit's visible effect); the edit is typed again when it did not land (a rerun or a
-    slow overlay editor can swallow the keys on a loaded machine). Fails with the page's
-    text when it never shows."""
+    edit's visible effect). When it does not show (on a loaded machine a key can be lost
+    and the value land in the next cell: CI typed a low instead of a high), the page is
+    loaded again, which opens a new session on the default study, and the edit is typed
+    again. Fails with the page's text when it never shows."""
     condition = f"() => document.body.innerText.includes({shows!r})"
     for attempt in range(attempts):
         edit_grid_cell(page, grid_index, row, col, value)
@@ -176,6 +177,8 @@ def edit_grid_cell_until(
                     f"cell ({row}, {col}) {attempts} times; the page shows:\n{text[:4000]}"
                 ) from None
             page.keyboard.press("Escape")
+            page.reload()  # a new session: the edit starts again from the default study
+            settle(page)
 
 
 def record_requests(page) -> list[str]:
