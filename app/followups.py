@@ -241,7 +241,8 @@ def stored_summary(found: dict[str, Any] | None) -> str:
     parts = []
     fu = (found or {}).get("followup")
     if fu:
-        n = len(fu.get("stages") or [])
+        stages = fu.get("stages")
+        n = len(stages) if isinstance(stages, list) else 0
         parts.append(f"follow-up ({n} stage{'s' if n != 1 else ''}, {fu.get('stopped', '?')})")
     parts += [f"path {k}" for k in sorted((found or {}).get("paths") or {})]
     return "stored: " + ", ".join(parts) if parts else "none stored"

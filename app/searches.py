@@ -107,11 +107,14 @@ def stored_outcomes(draft: dict[str, Any]) -> tuple[Any, Path, dict[str, Any]] |
 def stored_summary(outcomes: dict[str, Any] | None) -> str:
     """What ``search.json`` holds, in a few words for the closed panel's label:
     ``"stored: vibration_db (SLSQP from A)"`` or ``"none stored"``."""
-    found = (outcomes or {}).get("searches") or {}
-    if not found:
+    found = (outcomes or {}).get("searches") if isinstance(outcomes, dict) else None
+    if not isinstance(found, dict) or not found:
         return "none stored"
     parts = [
-        f"{obj} ({e.get('method', '?')} from {e.get('start', '?')})" for obj, e in found.items()
+        f"{obj} ({e.get('method', '?')} from {e.get('start', '?')})"
+        if isinstance(e, dict)
+        else str(obj)
+        for obj, e in found.items()
     ]
     return "stored: " + ", ".join(parts)
 

@@ -172,3 +172,19 @@ def test_the_surfaces_page_draws_the_stage_regions_of_the_studys_follow_up(app_e
     assert errors(at) == []
     traced = _stage_traces(at)
     assert any(len(v) >= n for k, v in traced.items() if "Overlaid" in k or "Feasible" in k), traced
+
+
+def test_the_closed_panels_labels_survive_damaged_files():
+    """A label says what is stored, and never fails on a damaged file's content."""
+    from app.followups import stored_summary as fu_summary
+    from app.searches import stored_summary as nlp_summary
+
+    assert fu_summary(None) == fu_summary({"paths": {}}) == "none stored"
+    assert fu_summary({"followup": {"stages": 5, "stopped": "x"}, "paths": {}}) == (
+        "stored: follow-up (0 stages, x)"
+    )
+    assert nlp_summary(None) == nlp_summary({"searches": []}) == "none stored"
+    assert nlp_summary({"searches": {"vibration_db": 3}}) == "stored: vibration_db"
+    assert nlp_summary({"searches": {"v": {"method": "SLSQP", "start": "A"}}}) == (
+        "stored: v (SLSQP from A)"
+    )
