@@ -25,14 +25,25 @@ ALPHAS = ("face", "rotatable", "orthogonal")
 
 
 def _pick(table: dict, key: str, where: Any, label: str, options: tuple[str, ...],
-          wkey: str, seed: Callable, put: Callable) -> str:  # fmt: skip
+          wkey: str, seed: Callable, put: Callable, **widget: Any) -> str:  # fmt: skip
     """A selectbox for ``table[key]`` among ``options`` (the first is the default, left out
-    of the file): the current value if it is one of them, else the default."""
+    of the file): the current value if it is one of them, else the default. ``widget``:
+    more selectbox options (``help``, ``format_func``)."""
     cur = table.get(key, options[0])
     value = where.selectbox(
-        label, list(options), key=seed(wkey, cur if cur in options else options[0])
+        label, list(options), key=seed(wkey, cur if cur in options else options[0]), **widget
     )
     put(table, key, value, options[0])
+    return value
+
+
+def _number(table: dict, key: str, where: Any, label: str, default: float | int,
+            wkey: str, seed: Callable, put: Callable, **widget: Any) -> float | int:  # fmt: skip
+    """A number input for ``table[key]`` (``default``, left out of the file, and its type:
+    int or float); ``widget``: more number-input options (``step``, ``format``, ``help``)."""
+    cast = type(default)
+    value = cast(where.number_input(label, key=seed(wkey, cast(table.get(key, default))), **widget))
+    put(table, key, value, default)
     return value
 
 
@@ -116,120 +127,98 @@ def section(
     if study.get("noise"):
         rb = study.setdefault("robust", {})
         c = st.columns(5)
-        put(
+        _pick(
             rb,
             "array",
-            c[0].selectbox(
-                "Array",
-                list(drafts.ARRAYS),
-                key=seed("rb_array", rb.get("array", "combined")),
-                help="combined: one design over control and noise factors; crossed: the design "
-                "above at every run of a two-level noise factorial",
-            ),
-            "combined",
+            c[0],
+            "Array",
+            drafts.ARRAYS,
+            "rb_array",
+            seed,
+            put,
+            help="combined: one design over control and noise factors; crossed: the design "
+            "above at every run of a two-level noise factorial",
         )
-        put(
+        _pick(
             rb,
             "objective",
-            c[1].selectbox(
-                "Robust optimum",
-                list(drafts.ROBUST_OBJECTIVES),
-                format_func={
-                    "probability": "max P(gain > threshold)",
-                    "mean_sd": "min mean + k sd",
-                }.get,
-                key=seed("rb_objective", rb.get("objective", "probability")),
-            ),
-            "probability",
+            c[1],
+            "Robust optimum",
+            drafts.ROBUST_OBJECTIVES,
+            "rb_objective",
+            seed,
+            put,
+            format_func={
+                "probability": "max P(gain > threshold)",
+                "mean_sd": "min mean + k sd",
+            }.get,
         )
-        put(
+        _number(
             rb,
             "threshold",
-            float(
-                c[2].number_input(
-                    "Threshold [dB]",
-                    step=0.1,
-                    key=seed("rb_threshold", float(rb.get("threshold", 1.5))),
-                    help="the gain to exceed (default 1.5 dB: the paper's measurement uncertainty)",
-                )
-            ),
+            c[2],
+            "Threshold [dB]",
             1.5,
+            "rb_threshold",
+            seed,
+            put,
+            step=0.1,
+            help="the gain to exceed (default 1.5 dB: the paper's measurement uncertainty)",
         )
-        put(
-            rb,
-            "k",
-            float(
-                c[3].number_input(
-                    "k (mean + k sd)", step=0.5, key=seed("rb_k", float(rb.get("k", 2.0)))
-                )
-            ),
-            2.0,
-        )
-        put(
+        _number(rb, "k", c[3], "k (mean + k sd)", 2.0, "rb_k", seed, put, step=0.5)
+        _number(
             rb,
             "force_probability",
-            float(
-                c[4].number_input(
-                    "Force limits hold with P ≥",
-                    step=0.01,
-                    format="%.3f",
-                    key=seed("rb_fp", float(rb.get("force_probability", 0.9))),
-                    help="each held force within its tolerance of the baseline's force under the "
-                    "same noise, with this probability",
-                )
-            ),
+            c[4],
+            "Force limits hold with P ≥",
             0.9,
+            "rb_fp",
+            seed,
+            put,
+            step=0.01,
+            format="%.3f",
+            help="each held force within its tolerance of the baseline's force under the "
+            "same noise, with this probability",
         )
         c = st.columns(5)
-        put(
+        _number(
             rb,
             "samples",
-            int(
-                c[0].number_input(
-                    "Monte Carlo N",
-                    step=5,
-                    key=seed("rb_samples", int(rb.get("samples", 30))),
-                    help="noise samples, each run at the baseline, the nominal and the robust "
-                    "optimum (paired seeds); 0: no Monte Carlo",
-                )
-            ),
+            c[0],
+            "Monte Carlo N",
             30,
+            "rb_samples",
+            seed,
+            put,
+            step=5,
+            help="noise samples, each run at the baseline, the nominal and the robust "
+            "optimum (paired seeds); 0: no Monte Carlo",
         )
-        put(
-            rb,
-            "sample_seed",
-            int(
-                c[1].number_input(
-                    "Sample seed", step=1, key=seed("rb_sseed", int(rb.get("sample_seed", 1)))
-                )
-            ),
-            1,
-        )
-        put(
+        _number(rb, "sample_seed", c[1], "Sample seed", 1, "rb_sseed", seed, put, step=1)
+        _number(
             rb,
             "seed_pairs",
-            int(
-                c[2].number_input(
-                    "Seed pairs",
-                    step=1,
-                    key=seed("rb_pairs", int(rb.get("seed_pairs", 5))),
-                    help="the baseline and the nominal optimum at this many more seeds (noise at "
-                    "its mean): the seed-to-seed scatter of a paired gain",
-                )
-            ),
+            c[2],
+            "Seed pairs",
             5,
+            "rb_pairs",
+            seed,
+            put,
+            step=1,
+            help="the baseline and the nominal optimum at this many more seeds (noise at "
+            "its mean): the seed-to-seed scatter of a paired gain",
         )
-        put(
+        _pick(
             rb,
             "noise_terms",
-            c[3].selectbox(
-                "Noise terms of the model",
-                list(drafts.NOISE_TERMS),
-                key=seed("rb_terms", rb.get("noise_terms", "linear")),
-                help="linear: noise main effects and control x noise; interactions: + noise x "
-                "noise; quadratic: + noise squares (a combined ccd or bbd)",
-            ),
-            "linear",
+            c[3],
+            "Noise terms of the model",
+            drafts.NOISE_TERMS,
+            "rb_terms",
+            seed,
+            put,
+            help="linear: noise main effects and control x noise; interactions: + noise x "
+            "noise; quadratic: + noise squares (a combined ccd or bbd)",
         )
         if rb.get("array", "combined") == "crossed":
             rb.pop("design", None)
