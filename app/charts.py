@@ -22,4 +22,9 @@ CONFIG: dict[str, Any] = {
 
 def show(fig: Any, *, key: str, width: str = "stretch") -> None:
     """``st.plotly_chart`` of ``fig`` in its own template (see the module doc)."""
-    st.plotly_chart(fig, width=width, theme=None, key=key, config=CONFIG)
+    show_in(st, fig, key=key, width=width)
+
+
+def show_in(where: Any, fig: Any, *, key: str, width: str = "stretch") -> None:
+    """:func:`show` in a container of the page (a column: ``c1 = st.columns(2)[0]``)."""
+    where.plotly_chart(fig, width=width, theme=None, key=key, config=CONFIG)

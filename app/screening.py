@@ -13,7 +13,7 @@ from typing import Any
 
 import streamlit as st
 
-from app import services, state
+from app import charts, services, state
 
 PAGE = "analyze"
 
@@ -67,12 +67,14 @@ def screening_section(result: Any, out_dir: str | Path) -> None:
             )
             args = (terms, effects, ln.me, ln.pse, ln.alpha, resp)
             c1, c2 = st.columns(2)
-            c1.plotly_chart(
+            charts.show_in(
+                c1,
                 half_normal_plot(*args, factor_names=names),
                 width="stretch",
                 key=f"{PAGE}.screening.halfnormal",
             )
-            c2.plotly_chart(
+            charts.show_in(
+                c2,
                 effects_pareto(*args, factor_names=names),
                 width="stretch",
                 key=f"{PAGE}.screening.pareto",

@@ -103,13 +103,17 @@ def show_result(result: Any, key: str, values: Mapping[str, float] | None = None
         x = result["displacement"][::k]
         v = result["velocity"][::k]
         f = result["force_damper"][::k]
-        c1.plotly_chart(
+        charts.show_in(
+            c1,
             force_loops(x, {"damper force": f}, kind="displacement"),
             width="stretch",
             key=f"{key}.fx",
         )
-        c2.plotly_chart(
-            force_loops(v, {"damper force": f}, kind="velocity"), width="stretch", key=f"{key}.fv"
+        charts.show_in(
+            c2,
+            force_loops(v, {"damper force": f}, kind="velocity"),
+            width="stretch",
+            key=f"{key}.fv",
         )
     with tabs[3]:
         fig = time_series(

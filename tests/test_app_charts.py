@@ -24,7 +24,7 @@ def test_no_page_calls_plotly_chart_but_the_one_helper():
     calls = {
         str(p.relative_to(APP))
         for p in APP.rglob("*.py")
-        if re.search(r"\bst\.plotly_chart\(", p.read_text(encoding="utf-8"))
+        if re.search(r"\.plotly_chart\(", p.read_text(encoding="utf-8"))  # st. or a column's
     }
     assert calls == {"charts.py"}
 
@@ -42,3 +42,9 @@ def test_the_statistics_pages_draw_their_figures_without_streamlits_theme(app_en
             assert json.loads(chart.proto.config)["displaylogo"] is False
             layout = json.loads(chart.proto.spec)["layout"]
             assert layout["template"]["layout"]["plot_bgcolor"] == "white"  # damperlab's
+    # the contour and 3D surface side by side (drawn into columns, not st itself)
+    at.switch_page("views/surfaces.py").run()
+    at.radio(key="w:surfaces.tab").set_value("Contour + 3D surface").run()
+    assert errors(at) == []
+    drawn = charts(at)
+    assert len(drawn) == 2 and all(c.proto.theme == "" for c in drawn)

@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
+from app import charts, runner, searches, services, state
 from app import draft as drafts
-from app import runner, searches, services, state
 from app.jobs import Job
 from engine.compare import compare, comparison_figures
 from engine.signal import compare_spectra
@@ -214,8 +214,8 @@ if job is not None and job.status == "done":
     c[2].metric("Largest damping-force change", f"{cmp.force_change_pct:.1f} %")
     figs = comparison_figures(cmp)
     c1, c2 = st.columns(2)
-    c1.plotly_chart(figs[0][1], width="stretch", key=f"{PAGE}.psd")
-    c2.plotly_chart(figs[1][1], width="stretch", key=f"{PAGE}.fv")
+    charts.show_in(c1, figs[0][1], width="stretch", key=f"{PAGE}.psd")
+    charts.show_in(c2, figs[1][1], width="stretch", key=f"{PAGE}.fv")
     c1, c2 = st.columns(2)
     with c1:
         st.markdown("**Band levels per seed**")

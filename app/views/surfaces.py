@@ -158,13 +158,15 @@ def _hold_and_view() -> None:
                         banded=banded,
                     ),
                 )
-                c1.plotly_chart(
+                charts.show_in(
+                    c1,
                     followups.on_pair(contour, stages, fx, fy),
                     width="stretch",
                     key=f"{PAGE}.contour",
                 )
                 obs = runs[[*names, response]].rename(columns={response: "observed"})
-                c2.plotly_chart(
+                charts.show_in(
+                    c2,
                     services.figure(
                         "surface",
                         [fit],
