@@ -384,7 +384,9 @@ def _number(obj: Any) -> int:
     if got is not None and got[0]() is obj:
         return got[1]
     n = next(_NUMBERS)
-    _TOKENS[id(obj)] = (weakref.ref(obj), n)
+    key = id(obj)
+    # the entry goes with the object (its id is free for reuse only after that)
+    _TOKENS[key] = (weakref.ref(obj, lambda _ref: _TOKENS.pop(key, None)), n)
     return n
 
 

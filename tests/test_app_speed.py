@@ -139,3 +139,21 @@ def test_a_hold_value_reruns_the_surfaces_fragment_only(app_env):
         assert sorted(calls) == sorted(at.session_state["runs_meta"]["responses"])
     finally:
         analysis.fit_of = real
+
+
+def test_fit_tokens_are_forgotten_with_their_fits():
+    """The token table does not grow over a long session: an entry goes with its fit."""
+    import gc
+
+    from app import services
+
+    class Fit:
+        response = "y"
+
+    before = len(services._TOKENS)
+    fits = [Fit() for _ in range(50)]
+    tokens = {services.fit_token(f) for f in fits}
+    assert len(tokens) == 50 and len(services._TOKENS) == before + 50
+    del fits
+    gc.collect()
+    assert len(services._TOKENS) == before
